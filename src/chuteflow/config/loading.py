@@ -1,0 +1,168 @@
+"""Building a :class:`Config` from TOML, dicts and ``key=value`` overrides, with one-line errors."""
+
+from __future__ import annotations
+
+import json
+import tomllib
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+from pydantic import BaseModel, ValidationError
+
+from chuteflow.config.parameters import SECTIONS, Config
+from chuteflow.errors import ConfigError
+
+_TOP_LEVEL = {"name", "description"}
+
+
+def _format_validation(exc: ValidationError, data: Mapping[str, Any]) -> str:
+    err = exc.errors()[0]
+    loc = [str(p) for p in err["loc"]]
+    key = ".".join(loc) if loc else "<config>"
+    kind = err["type"]
+    if kind == "extra_forbidden":
+        section = loc[0] if len(loc) > 1 else None
+        if section in SECTIONS:
+            allowed = ", ".join(SECTIONS[section].model_fields)
+            return f"unknown key '{key}'; allowed keys in [{section}]: {allowed}"
+        allowed = ", ".join([*SECTIONS, *sorted(_TOP_LEVEL)])
+        return f"unknown key '{key}'; allowed top-level keys and sections: {allowed}"
+    value = err.get("input")
+    msg = err["msg"]
+    ctx = err.get("ctx") or {}
+    if kind in ("greater_than_equal", "greater_than", "less_than_equal", "less_than"):
+        lo, hi = _bounds(loc)
+        return f"{key} = {value!r} is out of bounds: {msg.lower()} (allowed: {lo} .. {hi})"
+    if kind == "enum":
+        return f"{key} = {value!r} is not allowed: expected {ctx.get('expected', msg)}"
+    if kind == "value_error":
+        return str(ctx.get("error", msg))
+    return f"{key} = {value!r}: {msg}"
+
+
+def field_bounds(section: str, name: str) -> tuple[object, object]:
+    """(lower, upper) bound of a declared parameter, ``None`` where unbounded."""
+    field = SECTIONS[section].model_fields[name]
+    lo = hi = None
+    for m in field.metadata:
+        lo = next((getattr(m, a) for a in ("ge", "gt") if getattr(m, a, None) is not None), lo)
+        hi = next((getattr(m, a) for a in ("le", "lt") if getattr(m, a, None) is not None), hi)
+    return lo, hi
+
+
+def _bounds(loc):
+    if len(loc) != 2 or loc[0] not in SECTIONS or loc[1] not in SECTIONS[loc[0]].model_fields:
+        return "?", "?"
+    lo, hi = field_bounds(loc[0], loc[1])
+    return ("-inf" if lo is None else lo), ("inf" if hi is None else hi)
+
+
+def config_from_dict(data: Mapping[str, Any]) -> Config:
+    """Validate a nested mapping (as read from TOML) into a :class:`Config`."""
+    try:
+        return Config.model_validate(dict(data))
+    except ValidationError as exc:
+        raise ConfigError(_format_validation(exc, data)) from None
+
+
+def read_toml(path: str | Path) -> dict:
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"configuration file '{p}' does not exist") from None
+    except OSError as exc:
+        raise ConfigError(f"configuration file '{p}' cannot be read: {exc.strerror}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"configuration file '{p}' is not valid TOML: {exc}") from None
+
+
+def parse_value(text: str) -> Any:
+    """A ``--set`` value: TOML/JSON syntax when it parses (numbers, booleans, lists), else a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        pass
+    try:
+        return json.loads(text)
+    except ValueError:
+        return text
+
+
+def apply_overrides(data: Mapping[str, Any], overrides: Iterable[str] | Mapping[str, Any]) -> dict:
+    """Apply ``section.key=value`` overrides (strings) or a ``{"section.key": value}`` mapping."""
+    out = json.loads(json.dumps(dict(data)))
+    items = overrides.items() if isinstance(overrides, Mapping) else [_split(o) for o in overrides]
+    for key, value in items:
+        parts = key.split(".")
+        if len(parts) == 1 and parts[0] in _TOP_LEVEL:
+            out[parts[0]] = value
+            continue
+        if len(parts) != 2 or not parts[0] or not parts[1]:
+            raise ConfigError(f"override key '{key}' must look like section.key (sections: {', '.join(SECTIONS)})")
+        section, name = parts
+        if section not in SECTIONS:
+            raise ConfigError(f"unknown key '{key}': no section [{section}]; sections: {', '.join(SECTIONS)}")
+        if name not in SECTIONS[section].model_fields:
+            allowed = ", ".join(SECTIONS[section].model_fields)
+            raise ConfigError(f"unknown key '{key}'; allowed keys in [{section}]: {allowed}")
+        out.setdefault(section, {})[name] = value
+    return out
+
+
+def _split(text: str):
+    if "=" not in text:
+        raise ConfigError(f"override '{text}' must look like section.key=value")
+    key, _, value = text.partition("=")
+    return key.strip(), parse_value(value.strip())
+
+
+def load_config(source: str | Path | Mapping[str, Any] | Config | None = None, *,
+                overrides: Iterable[str] | Mapping[str, Any] = ()) -> Config:
+    """A :class:`Config` from a TOML path, a scenario name, a mapping or a Config, plus overrides.
+
+    A string that names no existing file but a registered scenario (``chuteflow scenarios``)
+    loads that scenario.
+    """
+    if source is None:
+        data: dict = {}
+    elif isinstance(source, Config):
+        data = source.to_dict()
+    elif isinstance(source, BaseModel):
+        data = source.model_dump(mode="json")
+    elif isinstance(source, Mapping):
+        data = dict(source)
+    else:
+        path = Path(source)
+        if path.exists() or str(source).endswith(".toml"):
+            data = read_toml(path)
+        else:
+            from chuteflow.scenarios import scenario_dict  # scenarios build on config
+            data = scenario_dict(str(source))
+    return config_from_dict(apply_overrides(data, overrides))
+
+
+def config_to_toml(config: Config) -> str:
+    """The resolved configuration written back as TOML."""
+    d = config.to_dict()
+    lines = []
+    for k in sorted(_TOP_LEVEL):
+        lines.append(f"{k} = {json.dumps(d[k])}")
+    for section in SECTIONS:
+        lines.append("")
+        lines.append(f"[{section}]")
+        for k, v in d[section].items():
+            lines.append(f"{k} = {_toml_value(v)}")
+    return "\n".join(lines) + "\n"
+
+
+def _toml_value(v):
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, (int, float)):
+        return repr(v)
+    if isinstance(v, list):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    return json.dumps(v)

@@ -1,0 +1,197 @@
+"""The one declaration of every runtime parameter of chuteflow.
+
+Every parameter is a pydantic field with its default, bounds, units (``json_schema_extra``)
+and a one-line doc (``description``). Everything else -- TOML loading, ``--set`` overrides,
+validation messages, the generated parameter reference in ``docs/parameters.md`` -- is derived
+from the models in this module. Unknown keys are an error (``extra="forbid"``).
+
+Heights, depths and gradients are in *height units* (h.u.); lengths along the grid in cells;
+time in steps. The model is scale-free: slopes are height units per cell.
+"""
+
+from __future__ import annotations
+
+from enum import Enum
+from typing import Literal
+
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+
+from chuteflow.boundaries import BoundaryKind, X_ONLY_KINDS, Y_BOTTOM_KINDS, Y_TOP_KINDS
+
+
+def _p(default, doc: str, units: str = "1", **bounds):
+    """A declared parameter: default, one-line doc, units and bounds."""
+    return Field(default, description=doc, json_schema_extra={"units": units}, **bounds)
+
+
+class _Section(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True, validate_default=True)
+
+
+class GridConfig(_Section):
+    """Size of the lattice. X is cross-stream (``nx`` columns), Y streamwise (``ny`` rows)."""
+
+    nx: int = _p(64, "number of cells across the chute (X, cross-stream)", "cells", ge=1, le=16384)
+    ny: int = _p(64, "number of cells along the chute (Y, streamwise, +Y downhill)", "cells", ge=1, le=16384)
+
+
+class Rounding(str, Enum):
+    trunc = "trunc"
+    round = "round"
+
+
+class RoughRule(str, Enum):
+    mirror = "mirror"
+    reverse = "reverse"
+
+
+class StalledMemory(str, Enum):
+    keep = "keep"
+    reset = "reset"
+
+
+class RulesConfig(_Section):
+    """The transfer rule (Eqs. 1-4) and its embellishments (sections 2.1-2.5)."""
+
+    alpha: float = _p(0.04, "fraction of the slope moved per step, Eq. (2): thickness of the flowing layer", "1", ge=0.0, le=1.0)
+    beta: float = _p(0.07, "hop distance per unit slope, Eq. (3): k = hop(beta * slope)", "cells/h.u.", gt=0.0, le=100.0)
+    nu: float = _p(1.0, "effective viscosity of Eq. (4): v = grad + (1 - nu) * v_prev; 1 = no memory", "1", ge=0.0, le=1.0)
+    delta: float = _p(0.0, "maximum amplitude of the uniform white noise added to each gradient component (2.1)", "h.u./cell", ge=0.0, le=1.0e4)
+    rough_bottom: bool = _p(False, "rough-bottom rule (2.4): cross-stream transport runs toward the higher neighbour", "")
+    rough_rule: RoughRule = _p(RoughRule.mirror, "reading of the rough-bottom sign flip: 'mirror' (Eq. 1a applied to -Z) or 'reverse' (Eq. 1a's signed slope negated)", "")
+    rounding: Rounding = _p(Rounding.trunc, "how beta*slope becomes a hop length: 'trunc' (int(), toward zero) or 'round' (half away from zero)", "")
+    stalled_memory: StalledMemory = _p(StalledMemory.keep, "velocity memory at a point that moves nothing this step: 'keep' it or 'reset' it to zero", "")
+    g0: float = _p(0.0, "body force g0 = g sin(theta) of section 2.5, added toward +Y to every streamwise gradient", "h.u./cell", ge=-1.0e4, le=1.0e4)
+    g0_scale: float = _p(1.0, "factor mapping g0 onto the gradient: the term added is g0 * g0_scale", "1", ge=0.0, le=1.0e4)
+    base_slope: float = _p(0.0, "tilt of the fixed base, height lost per cell downstream (2.5, the other way to make an incline)", "h.u./cell", ge=-1.0e4, le=1.0e4)
+    wall_friction: float = _p(0.0, "amount subtracted from the streamwise slope at 'wall_friction' wall cells (2.3)", "h.u./cell", ge=0.0, le=1.0e4)
+
+
+class BoundaryConfig(_Section):
+    """Boundary kind of each edge (2.3) and the values the inflow/outflow kinds need.
+
+    ``left``/``right`` are the X edges (x = 0 and x = nx-1), ``top`` the upstream Y edge (y = 0),
+    ``bottom`` the downstream Y edge (y = ny-1).
+    """
+
+    left: BoundaryKind = _p(BoundaryKind.periodic, "kind of the X edge at x = 0", "")
+    right: BoundaryKind = _p(BoundaryKind.periodic, "kind of the X edge at x = nx-1", "")
+    top: BoundaryKind = _p(BoundaryKind.periodic, "kind of the upstream Y edge at y = 0", "")
+    bottom: BoundaryKind = _p(BoundaryKind.periodic, "kind of the downstream Y edge at y = ny-1", "")
+    inflow_gradient: float = _p(10.0, "slope from the inlet ghost row down to row 0, for top = 'inflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
+    inflow_depth: float = _p(10.0, "material depth held in the inlet ghost row above its (extrapolated) base, for top = 'inflow_depth'", "h.u.", ge=0.0, le=1.0e6)
+    inflow_height: float = _p(10.0, "surface height of the inlet ghost row above the base of row 0, for top = 'inflow_height'", "h.u.", ge=-1.0e6, le=1.0e6)
+    outflow_gradient: float = _p(10.0, "slope from the last row down to the outlet ghost row, for bottom = 'outflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
+
+    @model_validator(mode="after")
+    def _check_edges(self):
+        for a, b in (("left", "right"), ("top", "bottom")):
+            pa, pb = getattr(self, a), getattr(self, b)
+            if (pa is BoundaryKind.periodic) != (pb is BoundaryKind.periodic):
+                raise ValueError(f"boundary.{a} = '{pa.value}' and boundary.{b} = '{pb.value}': periodic must be set on both opposite edges")
+        for edge in ("left", "right"):
+            kind = getattr(self, edge)
+            if kind in Y_TOP_KINDS or kind in Y_BOTTOM_KINDS:
+                raise ValueError(f"boundary.{edge} = '{kind.value}': inflow/outflow kinds are allowed only on the top/bottom edges")
+        for edge, allowed_extra in (("top", Y_TOP_KINDS), ("bottom", Y_BOTTOM_KINDS)):
+            kind = getattr(self, edge)
+            if kind in X_ONLY_KINDS:
+                raise ValueError(f"boundary.{edge} = '{kind.value}': wall kinds are allowed only on the left/right edges")
+            other = Y_BOTTOM_KINDS if edge == "top" else Y_TOP_KINDS
+            if kind in other:
+                where = "bottom" if edge == "top" else "top"
+                raise ValueError(f"boundary.{edge} = '{kind.value}': this kind is allowed only on the {where} edge")
+        return self
+
+
+class InitialKind(str, Enum):
+    flat = "flat"
+    fourier = "fourier"
+    file = "file"
+
+
+class InitialConfig(_Section):
+    """The initial surface: a layer of material over the base, optionally perturbed."""
+
+    kind: InitialKind = _p(InitialKind.flat, "'flat' layer of given depth, 'fourier': depth plus a sum of random Fourier modes (Fig. 2), or 'file': a depth field from a .npy array", "")
+    file: str = _p("", "path of a .npy float array (ny, nx) of material depth, for kind = 'file'", "")
+    depth: float = _p(10.0, "initial depth of material above the base", "h.u.", ge=0.0, le=1.0e6)
+    fourier_modes: int = _p(5, "number of random Fourier modes in each of X and Y, for kind = 'fourier'", "", ge=1, le=64)
+    fourier_amplitude: float = _p(10.0, "largest amplitude of one Fourier mode (each draws uniform on [0, this])", "h.u.", ge=0.0, le=1.0e6)
+    noise: float = _p(0.0, "amplitude of uniform random noise added to the initial depth", "h.u.", ge=0.0, le=1.0e6)
+    wall_notches: int = _p(0, "number of reduced-height sections along each X wall (Fig. 6)", "", ge=0, le=1000)
+    notch_length: int = _p(10, "streamwise length of each reduced-height section", "cells", ge=1, le=16384)
+    notch_width: int = _p(5, "cross-stream width of each reduced-height section, from the wall", "cells", ge=1, le=16384)
+    notch_depth: float = _p(10.0, "material depth inside a reduced-height section", "h.u.", ge=0.0, le=1.0e6)
+
+
+class ObstacleKind(str, Enum):
+    none = "none"
+    wedge = "wedge"
+    pyramid = "pyramid"
+    mask = "mask"
+
+
+class ObstacleConfig(_Section):
+    """A solid region that holds and receives no material."""
+
+    kind: ObstacleKind = _p(ObstacleKind.none, "'none', a triangular 'wedge' pointing upstream, a 'pyramid' (square footprint, corner upstream), or a 'mask' from a .npy file", "")
+    center_x: float = _p(0.5, "centre of the obstacle across the chute, as a fraction of nx", "1", ge=0.0, le=1.0)
+    center_y: float = _p(0.5, "centre of the obstacle along the chute, as a fraction of ny", "1", ge=0.0, le=1.0)
+    length: int = _p(30, "streamwise length of the obstacle", "cells", ge=1, le=16384)
+    width: int = _p(20, "cross-stream width of the obstacle (at the wedge's base)", "cells", ge=1, le=16384)
+    mask_file: str = _p("", "path of a .npy boolean array of shape (ny, nx), for kind = 'mask'", "")
+
+
+class OutputFormat(str, Enum):
+    netcdf = "netcdf"
+    zarr = "zarr"
+
+
+class RunConfig(_Section):
+    """How long to run and what to write."""
+
+    steps: int = _p(100, "number of steps to run", "steps", ge=0, le=10**9)
+    seed: int = _p(0, "seed of the counter-based random source (noise, ties, random initial fields)", "", ge=0, le=2**63 - 1)
+    output_every: int = _p(0, "write a snapshot every this many steps (0: only the first and the last)", "steps", ge=0, le=10**9)
+    output_steps: list[int] = _p([], "extra steps at which a snapshot is written", "steps")
+    format: OutputFormat = _p(OutputFormat.netcdf, "output format when the path has no .nc/.zarr ending", "")
+    velocity: bool = _p(False, "also write the velocity memory (vx, vy) with each snapshot", "")
+    flux: bool = _p(False, "also write the mass flux of the last step (flux_x, flux_y) with each snapshot", "")
+    checkpoint_every: int = _p(0, "write a checkpoint every this many steps (0: none)", "steps", ge=0, le=10**9)
+    threads: int = _p(0, "compute threads (0: all available); results do not depend on it", "", ge=0, le=1024)
+
+    @model_validator(mode="after")
+    def _check_steps(self):
+        for s in self.output_steps:
+            if s < 0:
+                raise ValueError(f"run.output_steps contains {s}: steps must be >= 0")
+        return self
+
+
+class Config(_Section):
+    """A whole chuteflow configuration."""
+
+    grid: GridConfig = GridConfig()
+    rules: RulesConfig = RulesConfig()
+    boundary: BoundaryConfig = BoundaryConfig()
+    initial: InitialConfig = InitialConfig()
+    obstacle: ObstacleConfig = ObstacleConfig()
+    run: RunConfig = RunConfig()
+    name: str = Field("custom", description="name of the configuration or scenario")
+    description: str = Field("", description="free text describing the configuration")
+
+    def to_dict(self) -> dict:
+        return self.model_dump(mode="json")
+
+
+SECTIONS: dict[str, type[_Section]] = {
+    "grid": GridConfig,
+    "rules": RulesConfig,
+    "boundary": BoundaryConfig,
+    "initial": InitialConfig,
+    "obstacle": ObstacleConfig,
+    "run": RunConfig,
+}
+
+_Literal = Literal  # re-exported for type checkers of generated docs

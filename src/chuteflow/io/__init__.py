@@ -1,0 +1,1 @@
+"""Input/output: datasets, writers, checkpoints, run summaries."""

@@ -1,0 +1,79 @@
+"""The numbers one step needs, derived once from a :class:`~chuteflow.config.Config`."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from chuteflow.boundaries import CODES, BoundaryKind
+from chuteflow.kernels.fixedpoint import scalar_to_fixed
+
+# indices into the packed parameter arrays handed to the compiled kernel
+F_ALPHA, F_BETA, F_KEEP, F_DELTA, F_BODY, F_WALLF = range(6)
+N_F = 6
+(I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_STALL_RESET, I_LEFT, I_RIGHT, I_TOP, I_BOTTOM,
+ I_INFLOW_Q, I_OUTFLOW_Q, I_SEED) = range(11)
+N_I = 11
+
+
+@dataclass(frozen=True)
+class StepParams:
+    """Everything one step reads besides the state.
+
+    ``keep = 1 - nu`` is the fraction of the velocity memory carried over (Eq. 4); ``body``
+    is the constant added to every streamwise gradient (g0 * g0_scale, section 2.5);
+    ``inflow_q``/``outflow_q`` are the inlet/outlet values in fixed-point units.
+    """
+
+    alpha: float
+    beta: float
+    keep: float
+    delta: float
+    body: float
+    wall_friction: float
+    rough: bool
+    rough_rule: int      # 0 mirror, 1 reverse
+    rounding: int        # 0 trunc, 1 round half away from zero
+    stall_reset: bool
+    left: int
+    right: int
+    top: int
+    bottom: int
+    inflow_q: int
+    outflow_q: int
+    seed: int
+
+    @classmethod
+    def from_config(cls, config) -> "StepParams":
+        r, b = config.rules, config.boundary
+        top = b.top
+        if top is BoundaryKind.inflow_gradient:
+            inflow = b.inflow_gradient
+        elif top is BoundaryKind.inflow_depth:
+            inflow = b.inflow_depth
+        elif top is BoundaryKind.inflow_height:
+            inflow = b.inflow_height
+        else:
+            inflow = 0.0
+        return cls(
+            alpha=float(r.alpha), beta=float(r.beta), keep=1.0 - float(r.nu), delta=float(r.delta),
+            body=float(r.g0) * float(r.g0_scale), wall_friction=float(r.wall_friction),
+            rough=bool(r.rough_bottom), rough_rule=0 if r.rough_rule.value == "mirror" else 1,
+            rounding=0 if r.rounding.value == "trunc" else 1,
+            stall_reset=r.stalled_memory.value == "reset",
+            left=CODES[b.left], right=CODES[b.right], top=CODES[top], bottom=CODES[b.bottom],
+            inflow_q=scalar_to_fixed(inflow), outflow_q=scalar_to_fixed(b.outflow_gradient),
+            seed=int(config.run.seed),
+        )
+
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        f = np.zeros(N_F, dtype=np.float64)
+        f[F_ALPHA], f[F_BETA], f[F_KEEP] = self.alpha, self.beta, self.keep
+        f[F_DELTA], f[F_BODY], f[F_WALLF] = self.delta, self.body, self.wall_friction
+        i = np.zeros(N_I, dtype=np.int64)
+        i[I_ROUGH], i[I_ROUGH_RULE], i[I_ROUNDING] = int(self.rough), self.rough_rule, self.rounding
+        i[I_STALL_RESET] = int(self.stall_reset)
+        i[I_LEFT], i[I_RIGHT], i[I_TOP], i[I_BOTTOM] = self.left, self.right, self.top, self.bottom
+        i[I_INFLOW_Q], i[I_OUTFLOW_Q], i[I_SEED] = self.inflow_q, self.outflow_q, self.seed
+        return f, i

@@ -1,0 +1,287 @@
+"""Reference implementation of one step: plain Python, written for reading.
+
+This is the oracle of the test-suite. It shares nothing with :mod:`chuteflow.kernels.compiled`
+but the specification (``docs/model.md``) and the parameter record :class:`StepParams`: its own
+random-number function, its own neighbour and landing rules, Python integers for heights. The
+two must agree bit for bit on every state, parameter set and boundary combination.
+
+It is slow (about a million cell-updates per second); use it on small grids.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from chuteflow.boundaries import BoundaryKind, CODES
+from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
+from chuteflow.kernels.params import StepParams
+
+_MASK = (1 << 64) - 1
+_KIND = {code: kind for kind, code in CODES.items()}
+_INFLOW = {BoundaryKind.inflow_gradient, BoundaryKind.inflow_depth, BoundaryKind.inflow_height}
+_OUTLET = {BoundaryKind.outflow_gradient, BoundaryKind.free_outflow}
+
+
+def splitmix(z: int) -> int:
+    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & _MASK
+    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & _MASK
+    return z ^ (z >> 31)
+
+
+def random_word(seed: int, step: int, cell: int, stream: int) -> int:
+    """The counter-based random source: a 64-bit word from (seed, step, cell, stream)."""
+    h = splitmix((seed ^ 0x9E3779B97F4A7C15) & _MASK)
+    h = splitmix(h ^ (step & _MASK))
+    return splitmix(h ^ ((cell * 8 + stream) & _MASK))
+
+
+def random_uniform(seed: int, step: int, cell: int, stream: int) -> float:
+    """Uniform on [0, 1) with 53 random bits."""
+    return float(random_word(seed, step, cell, stream) >> 11) * 2.0 ** -53
+
+
+TIE_X, TIE_Y, NOISE_X, NOISE_Y = 0, 1, 2, 3
+
+
+@dataclass
+class StepResult:
+    height: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    inflow_memory: np.ndarray
+    inflow: int
+    outflow: int
+    moved: np.ndarray
+    hop_x: np.ndarray
+    hop_y: np.ndarray
+
+
+def downhill_drop(drop_minus: int, drop_plus: int, coin) -> int:
+    """Eq. (1): the signed drop toward the lower neighbour.
+
+    ``drop_minus``/``drop_plus`` are ``Z[c] - Z[neighbour]`` toward -1/+1. The larger positive
+    drop wins (this covers the local maximum), a tie between positive drops is settled by
+    ``coin()``, and a point with no lower neighbour (local minimum, flat) has zero slope.
+    """
+    if drop_minus <= 0 and drop_plus <= 0:
+        return 0
+    if drop_plus > drop_minus:
+        return drop_plus
+    if drop_minus > drop_plus:
+        return -drop_minus
+    return drop_plus if coin() else -drop_minus
+
+
+def hop_length(x: float, rounding: int) -> int:
+    """Eq. (3): k = int(beta * slope), by truncation (0) or rounding half away from zero (1)."""
+    x = max(-1.0e12, min(1.0e12, x))
+    if rounding == 0:
+        return int(x)
+    k = int(math.floor(abs(x) + 0.5))
+    return k if x >= 0.0 else -k
+
+
+def wrap_into(t: int, n: int, low: BoundaryKind, high: BoundaryKind):
+    """Where an index ``t`` outside [0, n) ends up; ``None`` if it left through an outlet."""
+    while not 0 <= t < n:
+        if t < 0:
+            if low is BoundaryKind.periodic:
+                t %= n
+            elif low is BoundaryKind.stress_free and n > 1:
+                t = -t  # reflected back an equal distance
+            else:
+                t = 0
+        else:
+            if high is BoundaryKind.periodic:
+                t %= n
+            elif high in _OUTLET:
+                return None
+            elif high is BoundaryKind.stress_free and n > 1:
+                t = 2 * (n - 1) - t
+            else:
+                t = n - 1
+    return t
+
+
+class _Grid:
+    def __init__(self, Z, B, solid, p: StepParams):
+        self.Z, self.B, self.solid, self.p = Z, B, solid, p
+        self.ny, self.nx = Z.shape
+        self.left, self.right = _KIND[p.left], _KIND[p.right]
+        self.top, self.bottom = _KIND[p.top], _KIND[p.bottom]
+
+    def height(self, j, i, jc, ic):
+        """Height seen from cell (jc, ic) at (j, i), which may be off the grid or solid."""
+        Z, solid, ny, nx = self.Z, self.solid, self.ny, self.nx
+        own = int(Z[jc, ic])
+        if i < 0 or i >= nx:
+            kind = self.left if i < 0 else self.right
+            if kind is BoundaryKind.periodic:
+                i %= nx
+            elif kind is BoundaryKind.stress_free and nx > 1:
+                i = 1 if i < 0 else nx - 2
+            else:
+                return own
+        if j < 0:
+            if self.top is BoundaryKind.periodic:
+                j %= ny
+            elif self.top is BoundaryKind.stress_free and ny > 1:
+                j = 1
+            elif self.top in _INFLOW:
+                return self.inlet_height(i)
+            else:
+                return own
+        elif j >= ny:
+            if self.bottom is BoundaryKind.periodic:
+                j %= ny
+            elif self.bottom is BoundaryKind.stress_free and ny > 1:
+                j = ny - 2
+            elif self.bottom is BoundaryKind.outflow_gradient:
+                return own - self.p.outflow_q
+            elif self.bottom is BoundaryKind.free_outflow:
+                above = own
+                if ny > 1 and not solid[ny - 2, i]:
+                    above = int(Z[ny - 2, i])
+                return own - max(above - own, 1)
+            else:
+                return own
+        if solid[j, i]:
+            return own
+        return int(Z[j, i])
+
+    def inlet_height(self, i):
+        Z, B, p = self.Z, self.B, self.p
+        if self.top is BoundaryKind.inflow_gradient:
+            return int(Z[0, i]) + p.inflow_q
+        if self.top is BoundaryKind.inflow_depth:
+            ghost_base = 2 * int(B[0, i]) - int(B[1, i]) if self.ny > 1 else int(B[0, i])
+            return ghost_base + p.inflow_q
+        return int(B[0, i]) + p.inflow_q
+
+    def landing(self, j, i, ky, kx):
+        """Flat index of the landing cell of hop (ky, kx) from (j, i); None if it left."""
+        ty = wrap_into(j + ky, self.ny, self.top, self.bottom)
+        tx = wrap_into(i + kx, self.nx, self.left, self.right)
+        if ty is None or tx is None:
+            return None
+        if not self.solid[ty, tx]:
+            return ty * self.nx + tx
+        longest = max(abs(kx), abs(ky))
+        for m in range(longest - 1, 0, -1):
+            sx = int(math.copysign((abs(kx) * m) // longest, kx)) if kx else 0
+            sy = int(math.copysign((abs(ky) * m) // longest, ky)) if ky else 0
+            ty = wrap_into(j + sy, self.ny, self.top, self.bottom)
+            tx = wrap_into(i + sx, self.nx, self.left, self.right)
+            if ty is not None and tx is not None and not self.solid[ty, tx]:
+                return ty * self.nx + tx
+        return j * self.nx + i
+
+
+def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams) -> StepResult:
+    """One synchronous step of the model (pure: the inputs are not modified)."""
+    g = _Grid(Z, B, solid, p)
+    ny, nx = g.ny, g.nx
+    new_vx = np.array(vx, dtype=np.float64, copy=True)
+    new_vy = np.array(vy, dtype=np.float64, copy=True)
+    new_vin = np.array(inflow_memory, dtype=np.float64, copy=True)
+    moved = np.zeros((ny, nx), dtype=np.int64)
+    hop_x = np.zeros((ny, nx), dtype=np.int32)
+    hop_y = np.zeros((ny, nx), dtype=np.int32)
+    deposits = {}  # flat index -> change, in Python integers
+    inflow = outflow = 0
+
+    def deposit(target, amount):
+        nonlocal outflow
+        if target is None:
+            outflow += amount
+        else:
+            deposits[target] = deposits.get(target, 0) + amount
+
+    # the inlet ghost row (row -1) behaves as one more row of cells with an endless supply
+    if g.top in _INFLOW:
+        for i in range(nx):
+            if solid[0, i]:
+                new_vin[i] = 0.0
+                continue
+            d = g.inlet_height(i) - int(Z[0, i])
+            grad = d * INV_SCALE if d > 0 else 0.0
+            w = grad + p.body + p.keep * float(inflow_memory[i])
+            new_vin[i] = w
+            k = hop_length(p.beta * w, p.rounding)
+            if k < 1:
+                continue
+            amount = int(p.alpha * abs(w) * SCALE)
+            row = wrap_into(k - 1, ny, g.top, g.bottom)
+            inflow += amount
+            if row is None:
+                deposit(None, amount)
+                continue
+            while row > 0 and solid[row, i]:
+                row -= 1
+            deposit(row * nx + i, amount)
+
+    for j in range(ny):
+        for i in range(nx):
+            cell = j * nx + i
+            if solid[j, i]:
+                new_vx[j, i] = new_vy[j, i] = 0.0
+                continue
+            zc = int(Z[j, i])
+            zl, zr = g.height(j, i - 1, j, i), g.height(j, i + 1, j, i)
+            zu, zd = g.height(j - 1, i, j, i), g.height(j + 1, i, j, i)
+
+            def coin(stream):
+                return lambda: random_word(p.seed, step, cell, stream) & 1
+
+            # Eq. (1a) and the rough-bottom rule (2.4)
+            if p.rough and p.rough_rule == 0:
+                sx = downhill_drop(zl - zc, zr - zc, coin(TIE_X))  # toward the higher neighbour
+            else:
+                sx = downhill_drop(zc - zl, zc - zr, coin(TIE_X))
+                if p.rough:
+                    sx = -sx
+            # Eq. (1b) and the body force (2.5)
+            sy = downhill_drop(zc - zu, zc - zd, coin(TIE_Y))
+            gx = sx * INV_SCALE
+            gy = sy * INV_SCALE + p.body
+            # diffusion (2.1)
+            if p.delta > 0.0:
+                gx = gx + p.delta * (2.0 * random_uniform(p.seed, step, cell, NOISE_X) - 1.0)
+                gy = gy + p.delta * (2.0 * random_uniform(p.seed, step, cell, NOISE_Y) - 1.0)
+            on_friction_wall = (i == 0 and g.left is BoundaryKind.wall_friction) or (
+                i == nx - 1 and g.right is BoundaryKind.wall_friction)
+            on_no_slip_wall = (i == 0 and g.left is BoundaryKind.no_slip) or (
+                i == nx - 1 and g.right is BoundaryKind.no_slip)
+            if on_friction_wall and p.wall_friction > 0.0:
+                a = max(abs(gy) - p.wall_friction, 0.0)
+                gy = a if gy >= 0.0 else -a
+            # viscosity, Eq. (4)
+            wx = gx + p.keep * float(vx[j, i])
+            wy = gy + p.keep * float(vy[j, i])
+            if on_no_slip_wall:
+                wy = 0.0
+            # transfer, Eqs. (2)-(3)
+            kx = hop_length(p.beta * wx, p.rounding)
+            ky = hop_length(p.beta * wy, p.rounding)
+            material = zc - int(B[j, i])
+            amount = 0
+            if (kx != 0 or ky != 0) and material > 0:
+                a = p.alpha * (abs(wx) + abs(wy)) * SCALE
+                amount = material if a >= material else int(a)
+            if amount == 0 and p.stall_reset:
+                wx = wy = 0.0
+            new_vx[j, i], new_vy[j, i] = wx, wy
+            if amount > 0:
+                moved[j, i] = amount
+                hop_x[j, i], hop_y[j, i] = kx, ky
+                deposits[cell] = deposits.get(cell, 0) - amount
+                deposit(g.landing(j, i, ky, kx), amount)
+
+    new_Z = np.array(Z, dtype=np.int64, copy=True)
+    flat = new_Z.reshape(-1)
+    for target, change in deposits.items():
+        flat[target] = int(flat[target]) + change
+    return StepResult(new_Z, new_vx, new_vy, new_vin, inflow, outflow, moved, hop_x, hop_y)

@@ -1,0 +1,105 @@
+"""The model: a configuration, the state it acts on, and the step that advances it."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from chuteflow.config import Config, load_config
+from chuteflow.errors import ConfigError, StateError
+from chuteflow.geometry import initial_depth, obstacle_mask, tilted_base
+from chuteflow.kernels import StepParams
+from chuteflow.kernels.reference import reference_step
+from chuteflow.state import State
+
+KERNELS = ("compiled", "reference")
+
+
+def build_state(config: Config) -> State:
+    """The state at step 0 described by a configuration (base, obstacles, initial surface)."""
+    ny, nx = config.grid.ny, config.grid.nx
+    solid = obstacle_mask(config)
+    base = tilted_base(ny, nx, config.rules.base_slope)
+    if config.initial.kind.value == "file":
+        depth = _load_depth(config, solid)
+    else:
+        depth = initial_depth(config, solid)
+    if solid.all():
+        raise StateError("obstacles cover the whole domain: at least one cell must be open")
+    return State.from_depth(depth, base, solid)
+
+
+def _load_depth(config: Config, solid) -> np.ndarray:
+    f = config.initial.file
+    if not f:
+        raise ConfigError("initial.file is empty: kind = 'file' needs the path of a .npy array of depth")
+    try:
+        depth = np.load(Path(f), allow_pickle=False).astype(np.float64)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"initial.file = '{f}': cannot be read as a .npy array ({exc.__class__.__name__})") from None
+    shape = (config.grid.ny, config.grid.nx)
+    if depth.shape != shape:
+        raise ConfigError(f"initial.file = '{f}': shape {depth.shape} does not match the grid (ny, nx) = {shape}")
+    return np.where(solid, 0.0, depth)
+
+
+class Model:
+    """The automaton: ``config`` + ``state`` + ``step``.
+
+    >>> m = Model(load_config("fig2"))          # doctest: +SKIP
+    >>> m.step(100); m.state.budget().error      # doctest: +SKIP
+    0
+    """
+
+    def __init__(self, config: Config | None = None, *, state: State | None = None, kernel: str = "compiled"):
+        self.config = config if config is not None else load_config()
+        if kernel not in KERNELS:
+            raise ConfigError(f"kernel = '{kernel}' is not allowed: expected one of {', '.join(KERNELS)}")
+        self.kernel = kernel
+        self.params = StepParams.from_config(self.config)
+        self.state = state if state is not None else build_state(self.config)
+        if self.state.shape != (self.config.grid.ny, self.config.grid.nx):
+            raise StateError(f"state shape {self.state.shape} does not match the grid (ny, nx) = ({self.config.grid.ny}, {self.config.grid.nx})")
+        self._packed = self.params.packed()
+
+    def step(self, n: int = 1, *, diagnostics: dict | None = None) -> None:
+        """Advance ``n`` steps in place. ``diagnostics``, if a dict, receives the last step's
+        ``moved`` (fixed-point amount emitted per cell), ``hop_x`` and ``hop_y``."""
+        if n <= 0:
+            return
+        s = self.state
+        if self.kernel == "reference":
+            for k in range(n):
+                r = reference_step(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, s.step, self.params)
+                s.height, s.vx, s.vy, s.inflow_memory = r.height, r.vx, r.vy, r.inflow_memory
+                s.inflow += r.inflow
+                s.outflow += r.outflow
+                s.step += 1
+                if diagnostics is not None and k == n - 1:
+                    diagnostics.update(moved=r.moved, hop_x=r.hop_x, hop_y=r.hop_y)
+            return
+        from chuteflow.kernels.compiled import advance
+
+        fp, ip = self._packed
+        threads = self.config.run.threads
+        _set_threads(threads)
+        inflow, out = advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, s.step, n, fp, ip,
+                              diag=diagnostics)
+        s.inflow += inflow
+        s.outflow += out
+        s.step += n
+
+    def __repr__(self) -> str:
+        from chuteflow.io.summary import model_summary
+
+        return model_summary(self)
+
+
+def _set_threads(threads: int) -> None:
+    import numba
+
+    n = threads if threads > 0 else numba.config.NUMBA_NUM_THREADS
+    n = min(n, numba.config.NUMBA_NUM_THREADS)
+    if numba.get_num_threads() != n:
+        numba.set_num_threads(n)

@@ -1,0 +1,122 @@
+"""The state of the automaton: named fields on the grid, and the volume budget.
+
+Fields (arrays indexed ``[y, x]``):
+
+``height``   free-surface height Z, fixed-point int64 (see :mod:`chuteflow.kernels.fixedpoint`)
+``base``     fixed, non-erodible base B, fixed-point int64; material is ``height - base >= 0``
+``solid``    bool; solid cells hold no material and receive none
+``vx, vy``   velocity memory of the viscosity rule (Eq. 4), float64, h.u./cell
+``inflow_memory``  velocity memory of the inlet ghost row, float64, shape (nx,)
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from chuteflow.errors import StateError
+from chuteflow.kernels.fixedpoint import INV_SCALE, MAX_ABS_HEIGHT, to_fixed, to_float
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Exact volume accounting in fixed-point units (Python integers: no overflow, no rounding).
+
+    ``error = volume + outflow - inflow - initial`` is zero at every step of every run.
+    """
+
+    step: int
+    volume: int
+    inflow: int
+    outflow: int
+    initial: int
+
+    @property
+    def error(self) -> int:
+        return self.volume + self.outflow - self.inflow - self.initial
+
+    def as_floats(self) -> dict:
+        return {k: getattr(self, k) * INV_SCALE for k in ("volume", "inflow", "outflow", "initial")} | {
+            "error_units": self.error}
+
+
+@dataclass
+class State:
+    height: np.ndarray
+    base: np.ndarray
+    solid: np.ndarray
+    vx: np.ndarray
+    vy: np.ndarray
+    inflow_memory: np.ndarray
+    step: int = 0
+    inflow: int = 0
+    outflow: int = 0
+    initial_volume: int = field(default=-1)
+
+    def __post_init__(self):
+        if self.initial_volume < 0:
+            self.initial_volume = self.volume()
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.height.shape
+
+    @classmethod
+    def from_depth(cls, depth, base, solid) -> "State":
+        """A state at rest from float fields of depth and base (h.u.)."""
+        depth = np.asarray(depth, dtype=np.float64)
+        base = np.asarray(base, dtype=np.float64)
+        solid = np.asarray(solid, dtype=bool)
+        check_fields(depth, base, solid)
+        b = to_fixed(base)
+        h = b + to_fixed(np.where(solid, 0.0, depth))
+        ny, nx = depth.shape
+        return cls(height=h, base=b, solid=solid.copy(), vx=np.zeros((ny, nx)), vy=np.zeros((ny, nx)),
+                   inflow_memory=np.zeros(nx))
+
+    def volume(self) -> int:
+        """Material in the domain, fixed-point units (exact)."""
+        m = (self.height - self.base)[~self.solid]
+        return int(m.sum(dtype=np.int64))
+
+    def budget(self) -> Budget:
+        return Budget(self.step, self.volume(), self.inflow, self.outflow, self.initial_volume)
+
+    def depth(self) -> np.ndarray:
+        return to_float(self.height - self.base)
+
+    def surface(self) -> np.ndarray:
+        return to_float(self.height)
+
+    def copy(self) -> "State":
+        return State(self.height.copy(), self.base.copy(), self.solid.copy(), self.vx.copy(), self.vy.copy(),
+                     self.inflow_memory.copy(), self.step, self.inflow, self.outflow, self.initial_volume)
+
+    def equals(self, other: "State") -> bool:
+        """Bit-for-bit equality of every field and counter."""
+        return (self.step == other.step and self.inflow == other.inflow and self.outflow == other.outflow
+                and np.array_equal(self.height, other.height) and np.array_equal(self.base, other.base)
+                and np.array_equal(self.solid, other.solid)
+                and np.array_equal(self.vx.view(np.int64), other.vx.view(np.int64))
+                and np.array_equal(self.vy.view(np.int64), other.vy.view(np.int64))
+                and np.array_equal(self.inflow_memory.view(np.int64), other.inflow_memory.view(np.int64)))
+
+
+def check_fields(depth: np.ndarray, base: np.ndarray, solid: np.ndarray) -> None:
+    """Reject fields that are not a valid state, with a one-line reason."""
+    if depth.ndim != 2 or depth.shape != base.shape or depth.shape != solid.shape:
+        raise StateError(f"initial fields must be 2-D arrays of one shape; got depth {depth.shape}, base {base.shape}, solid {solid.shape}")
+    for name, a in (("depth", depth), ("base", base)):
+        bad = ~np.isfinite(a)
+        if bad.any():
+            j, i = np.argwhere(bad)[0]
+            raise StateError(f"initial {name} is not finite at (y={j}, x={i}): {a[j, i]}")
+    neg = (depth < 0) & ~solid
+    if neg.any():
+        j, i = np.argwhere(neg)[0]
+        raise StateError(f"initial depth is negative at (y={j}, x={i}): {depth[j, i]} (material must be >= 0)")
+    if solid.all():
+        raise StateError("obstacles cover the whole domain: at least one cell must be open")
+    if np.abs(base).max(initial=0) + np.abs(depth).max(initial=0) >= MAX_ABS_HEIGHT:
+        raise StateError(f"heights must stay below {MAX_ABS_HEIGHT:.3g} h.u. in magnitude")
