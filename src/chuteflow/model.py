@@ -53,7 +53,12 @@ class Model:
     """
 
     def __init__(self, config: Config | None = None, *, state: State | None = None, kernel: str = "compiled"):
-        self.config = config if config is not None else load_config()
+        config = config if config is not None else load_config()
+        if config.rules.phi > 0:
+            from chuteflow.inclination import resolve_incline
+
+            config = resolve_incline(config)
+        self.config = config
         if kernel not in KERNELS:
             raise ConfigError(f"kernel = '{kernel}' is not allowed: expected one of {', '.join(KERNELS)}")
         self.kernel = kernel

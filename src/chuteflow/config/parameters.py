@@ -50,6 +50,11 @@ class StalledMemory(str, Enum):
     reset = "reset"
 
 
+class Incline(str, Enum):
+    base = "base"
+    body_force = "body_force"
+
+
 class RulesConfig(_Section):
     """The transfer rule (Eqs. 1-4) and its embellishments (sections 2.1-2.5)."""
 
@@ -64,6 +69,8 @@ class RulesConfig(_Section):
     g0: float = _p(0.0, "body force g0 = g sin(theta) of section 2.5, added toward +Y to every streamwise gradient", "h.u./cell", ge=-1.0e4, le=1.0e4)
     g0_scale: float = _p(1.0, "factor mapping g0 onto the gradient: the term added is g0 * g0_scale", "1", ge=0.0, le=1.0e4)
     base_slope: float = _p(0.0, "tilt of the fixed base, height lost per cell downstream (2.5, the other way to make an incline)", "h.u./cell", ge=-1.0e4, le=1.0e4)
+    phi: float = _p(0.0, "chute inclination / measured stall inclination (2.6); > 0 sets base_slope (or g0) from the stall protocol", "1", ge=0.0, le=100.0)
+    incline: Incline = _p(Incline.base, "what phi sets: the tilt of the 'base' or the 'body_force' g0", "")
     wall_friction: float = _p(0.0, "amount subtracted from the streamwise slope at 'wall_friction' wall cells (2.3)", "h.u./cell", ge=0.0, le=1.0e4)
 
 
