@@ -1,0 +1,32 @@
+"""chuteflow: a fast, exact simulator of gravity-driven granular chute flows built on one
+cellular automaton (the model of "Cellular automata model of gravity-driven granular flows").
+
+The curated public API:
+
+- :class:`Config`, :func:`load_config`, :func:`load_scenario`, :func:`scenarios` -- configuration
+- :class:`Model`, :class:`State` -- the automaton and its fields
+- :class:`Simulation`, :class:`IterationInterval`, :class:`SpecifiedSteps` -- running with outputs
+- :class:`DatasetWriter`, :class:`CheckpointWriter`, :func:`open_run` -- results
+- :class:`BoundaryKind` -- the boundary vocabulary
+"""
+
+from importlib.metadata import PackageNotFoundError, version as _pkg_version
+
+try:
+    __version__ = _pkg_version("chuteflow")
+except PackageNotFoundError:  # running from a source tree without installation
+    __version__ = "0.0.0+unknown"
+
+from chuteflow.boundaries import BoundaryKind
+from chuteflow.config import Config, load_config
+from chuteflow.io import CheckpointWriter, DatasetWriter, load_checkpoint, open_run, save_checkpoint
+from chuteflow.model import Model
+from chuteflow.scenarios import load_scenario, scenarios
+from chuteflow.simulation import AnyOf, IterationInterval, Simulation, SpecifiedSteps
+from chuteflow.state import Budget, State
+
+__all__ = [
+    "__version__", "Config", "load_config", "load_scenario", "scenarios", "Model", "State", "Budget",
+    "Simulation", "IterationInterval", "SpecifiedSteps", "AnyOf", "DatasetWriter", "CheckpointWriter",
+    "open_run", "save_checkpoint", "load_checkpoint", "BoundaryKind",
+]

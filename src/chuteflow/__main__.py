@@ -1,0 +1,5 @@
+import sys
+
+from chuteflow.cli.main import main
+
+sys.exit(main())

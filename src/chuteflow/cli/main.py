@@ -1,0 +1,165 @@
+"""The ``chuteflow`` command line (typer). Every verb that takes a configuration accepts a TOML
+path or a scenario name, and ``--set section.key=value`` overrides.
+
+Errors a user can fix are printed as one line, ``chuteflow: error: ...``, with exit status 2
+and no traceback (``--debug`` shows it).
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from chuteflow.errors import ChuteflowError
+
+app = typer.Typer(
+    name="chuteflow",
+    help="Cellular-automaton simulator of gravity-driven granular chute flows.",
+    no_args_is_help=True,
+    add_completion=False,
+    pretty_exceptions_enable=False,
+    context_settings={"help_option_names": ["-h", "--help"]},
+)
+config_app = typer.Typer(help="Show or validate a configuration.", no_args_is_help=True)
+app.add_typer(config_app, name="config")
+
+_STATE = {"debug": False}
+
+SetOpt = typer.Option(None, "--set", help="override a parameter: section.key=value (repeatable)")
+
+
+@app.callback()
+def _root(debug: bool = typer.Option(False, "--debug", help="show tracebacks for errors"),
+          quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar, only warnings and errors"),
+          log_level: str = typer.Option("WARNING", "--log-level", help="DEBUG, INFO, WARNING or ERROR")):
+    _STATE["debug"] = debug
+    _STATE["quiet"] = quiet
+    import logging
+
+    level = getattr(logging, log_level.upper(), None)
+    if not isinstance(level, int):
+        raise ChuteflowError(f"--log-level '{log_level}' is not one of DEBUG, INFO, WARNING, ERROR")
+    logging.basicConfig(level=level, format="%(levelname)s %(name)s: %(message)s")
+
+
+def resolve_config(source: str | None, sets: Optional[List[str]] = None, **extra):
+    """Configuration from a path or scenario name, ``--set`` overrides, then explicit options."""
+    from chuteflow.config import load_config
+
+    overrides = list(sets or [])
+    for key, value in extra.items():
+        if value is not None:
+            overrides.append(f"{key}={value}")
+    return load_config(source, overrides=overrides)
+
+
+@app.command()
+def run(
+    config: str = typer.Argument(..., help="TOML configuration file or scenario name"),
+    out: Path = typer.Option(..., "--out", "-o", help="output path: .nc (NetCDF) or .zarr (Zarr)"),
+    steps: Optional[int] = typer.Option(None, "--steps", help="number of steps (overrides run.steps)"),
+    seed: Optional[int] = typer.Option(None, "--seed", help="random seed (overrides run.seed)"),
+    sets: Optional[List[str]] = SetOpt,
+    checkpoint_every: Optional[int] = typer.Option(None, "--checkpoint-every", help="checkpoint every N steps (to OUT.ckpt.npz)"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing output"),
+):
+    """Run a configuration and write its snapshots.
+
+    Example: chuteflow run fig2 --out fig2.nc --steps 500 --set rules.delta=0
+    """
+    from chuteflow.cli.running import run_to_output
+
+    cfg = resolve_config(config, sets, **{"run.steps": steps, "run.seed": seed, "run.checkpoint_every": checkpoint_every})
+    run_to_output(cfg, out, overwrite=overwrite, quiet=_STATE.get("quiet", False))
+
+
+@app.command("scenarios")
+def scenarios_cmd():
+    """List the preset scenarios with the figure each reproduces.
+
+    Example: chuteflow scenarios
+    """
+    from chuteflow.scenarios import scenarios
+
+    rows = sorted(scenarios().values(), key=lambda s: (s.figure == "", s.figure, s.name))
+    width = max((len(s.name) for s in rows), default=4)
+    typer.echo(f"{'name'.ljust(width)}  figure  description")
+    for s in rows:
+        typer.echo(f"{s.name.ljust(width)}  {(s.figure or '-').ljust(6)}  {s.description}")
+
+
+@config_app.command("show")
+def config_show(config: str = typer.Argument(None, help="TOML file or scenario name (default: the defaults)"),
+                sets: Optional[List[str]] = SetOpt):
+    """Print the resolved configuration as TOML.
+
+    Example: chuteflow config show fig4 --set rules.phi=1.12
+    """
+    from chuteflow.config import config_to_toml
+
+    typer.echo(config_to_toml(resolve_config(config, sets)), nl=False)
+
+
+@config_app.command("validate")
+def config_validate(config: str = typer.Argument(..., help="TOML file or scenario name"),
+                    sets: Optional[List[str]] = SetOpt):
+    """Check a configuration (keys, bounds, geometry) without running it.
+
+    Example: chuteflow config validate my_chute.toml
+    """
+    from chuteflow.model import build_state
+
+    cfg = resolve_config(config, sets)
+    build_state(cfg)
+    typer.echo(f"ok: '{config}' is a valid configuration ({cfg.grid.ny}x{cfg.grid.nx}, {cfg.run.steps} steps)")
+
+
+# verbs implemented in their own modules register themselves on ``app`` when imported
+_VERB_MODULES = ("chuteflow.cli.resume", "chuteflow.cli.reproduce", "chuteflow.cli.analyze",
+                 "chuteflow.cli.plot", "chuteflow.cli.sweep")
+for _m in _VERB_MODULES:
+    try:
+        importlib.import_module(_m)
+    except ModuleNotFoundError as _exc:
+        if _exc.name != _m:
+            raise
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in args
+    try:
+        app(args=args, prog_name="chuteflow", standalone_mode=False)
+    except ChuteflowError as exc:
+        if debug:
+            raise
+        typer.echo(f"chuteflow: error: {exc}", err=True)
+        return 2
+    except KeyboardInterrupt:
+        typer.echo("chuteflow: interrupted", err=True)
+        return 130
+    except SystemExit as exc:
+        return int(exc.code or 0) if not isinstance(exc.code, str) else 2
+    except Exception as exc:  # click's usage errors and anything unforeseen
+        import click
+
+        if isinstance(exc, click.exceptions.Exit):
+            return exc.exit_code
+        if isinstance(exc, click.ClickException):
+            exc.show()
+            return 2
+        if isinstance(exc, click.exceptions.Abort):
+            return 1
+        if debug:
+            raise
+        typer.echo(f"chuteflow: internal error: {exc.__class__.__name__}: {exc} (rerun with --debug for the traceback)", err=True)
+        return 1
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,280 @@
+"""Results as xarray Datasets with CF-style metadata, written to NetCDF or Zarr snapshot by
+snapshot, so a run killed at any moment leaves every snapshot written so far readable.
+
+The layout is documented variable by variable in ``docs/output.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+import xarray as xr
+
+from chuteflow.config import Config, config_from_dict, config_to_toml
+from chuteflow.errors import OutputError
+from chuteflow.kernels.fixedpoint import FRAC_BITS, INV_SCALE
+
+CONVENTIONS = "CF-1.10"
+
+#: (long_name, units) of every variable chuteflow writes
+VARIABLES = {
+    "height": ("free-surface height Z", "h.u."),
+    "depth": ("material depth Z - B above the fixed base", "h.u."),
+    "base": ("fixed, non-erodible base B", "h.u."),
+    "solid": ("solid cell (obstacle or wall): holds and receives no material", "1"),
+    "vx": ("velocity memory, cross-stream component (Eq. 4)", "h.u./cell"),
+    "vy": ("velocity memory, streamwise component (Eq. 4)", "h.u./cell"),
+    "moved": ("volume emitted by the cell in the step before the snapshot", "h.u."),
+    "flux_x": ("cross-stream mass flux of the step before the snapshot: moved * hop_x", "h.u. cell/step"),
+    "flux_y": ("streamwise mass flux of the step before the snapshot: moved * hop_y", "h.u. cell/step"),
+    "hop_x": ("cross-stream hop length of the cell in the step before the snapshot", "cell/step"),
+    "hop_y": ("streamwise hop length of the cell in the step before the snapshot", "cell/step"),
+    "volume": ("material volume in the domain", "h.u. cell2"),
+    "inflow": ("cumulative volume that entered through inlets", "h.u. cell2"),
+    "outflow": ("cumulative volume that left through outlets", "h.u. cell2"),
+    "budget_error": ("volume + outflow - inflow - initial volume, exact fixed-point units", "2^-24 h.u. cell2"),
+    "volume_units": ("material volume in the domain, exact fixed-point units", "2^-24 h.u. cell2"),
+    "inflow_units": ("cumulative inflow, exact fixed-point units", "2^-24 h.u. cell2"),
+    "outflow_units": ("cumulative outflow, exact fixed-point units", "2^-24 h.u. cell2"),
+}
+
+
+def _version() -> str:
+    from chuteflow import __version__
+
+    return __version__
+
+
+def global_attrs(config: Config) -> dict:
+    return {
+        "Conventions": CONVENTIONS,
+        "title": f"chuteflow run '{config.name}'",
+        "source": f"chuteflow {_version()}",
+        "chuteflow_version": _version(),
+        "history": f"{datetime.now(timezone.utc).isoformat(timespec='seconds')}: chuteflow run",
+        "config_json": json.dumps(config.to_dict(), sort_keys=True),
+        "config_toml": config_to_toml(config),
+        "seed": int(config.run.seed),
+        "fixed_point_bits": FRAC_BITS,
+        "comment": "X is cross-stream, Y streamwise (downhill +y); time counts CA steps",
+    }
+
+
+def _attrs(name: str) -> dict:
+    long_name, units = VARIABLES[name]
+    return {"long_name": long_name, "units": units}
+
+
+def snapshot_dataset(model, diagnostics: dict | None, *, velocity: bool = False, flux: bool = False,
+                     static: bool = True) -> xr.Dataset:
+    """One snapshot of a model as a Dataset with a length-1 ``time`` dimension."""
+    s, config = model.state, model.config
+    ny, nx = s.shape
+    b = s.budget()
+    data = {
+        "height": (("time", "y", "x"), s.surface()[None], _attrs("height")),
+        "depth": (("time", "y", "x"), s.depth()[None], _attrs("depth")),
+        "volume": (("time",), [b.volume * INV_SCALE], _attrs("volume")),
+        "inflow": (("time",), [b.inflow * INV_SCALE], _attrs("inflow")),
+        "outflow": (("time",), [b.outflow * INV_SCALE], _attrs("outflow")),
+        "budget_error": (("time",), np.array([b.error], dtype=np.int64), _attrs("budget_error")),
+        "volume_units": (("time",), np.array([b.volume], dtype=np.int64), _attrs("volume_units")),
+        "inflow_units": (("time",), np.array([b.inflow], dtype=np.int64), _attrs("inflow_units")),
+        "outflow_units": (("time",), np.array([b.outflow], dtype=np.int64), _attrs("outflow_units")),
+    }
+    if velocity:
+        data["vx"] = (("time", "y", "x"), s.vx[None].copy(), _attrs("vx"))
+        data["vy"] = (("time", "y", "x"), s.vy[None].copy(), _attrs("vy"))
+    if flux:
+        if diagnostics:
+            moved = diagnostics["moved"] * INV_SCALE
+            hx, hy = diagnostics["hop_x"], diagnostics["hop_y"]
+        else:
+            moved = np.zeros((ny, nx))
+            hx = hy = np.zeros((ny, nx), dtype=np.int32)
+        data["moved"] = (("time", "y", "x"), moved[None], _attrs("moved"))
+        data["flux_x"] = (("time", "y", "x"), (moved * hx)[None], _attrs("flux_x"))
+        data["flux_y"] = (("time", "y", "x"), (moved * hy)[None], _attrs("flux_y"))
+        data["hop_x"] = (("time", "y", "x"), np.asarray(hx, dtype=np.int32)[None], _attrs("hop_x"))
+        data["hop_y"] = (("time", "y", "x"), np.asarray(hy, dtype=np.int32)[None], _attrs("hop_y"))
+    coords = {
+        "time": ("time", np.array([s.step], dtype=np.int64), {"long_name": "step", "units": "step", "axis": "T"}),
+    }
+    if static:
+        coords["y"] = ("y", np.arange(ny), {"long_name": "streamwise cell index (downhill +y)", "units": "cell", "axis": "Y"})
+        coords["x"] = ("x", np.arange(nx), {"long_name": "cross-stream cell index", "units": "cell", "axis": "X"})
+        data["base"] = (("y", "x"), s.base * INV_SCALE, _attrs("base"))
+        data["solid"] = (("y", "x"), s.solid.astype(np.int8),
+                         _attrs("solid") | {"flag_values": np.array([0, 1], dtype=np.int8), "flag_meanings": "open solid"})
+    ds = xr.Dataset(data, coords=coords)
+    if static:
+        ds.attrs.update(global_attrs(config))
+    return ds
+
+
+def output_format(path: Path, default: str = "netcdf") -> str:
+    suffix = path.suffix.lower()
+    if suffix == ".zarr":
+        return "zarr"
+    if suffix in (".nc", ".nc4", ".netcdf"):
+        return "netcdf"
+    return default
+
+
+def check_output_path(path: str | Path, *, overwrite: bool = False) -> Path:
+    """Fail early, with one line, if ``path`` cannot be written (before anything is computed)."""
+    p = Path(path)
+    if p.exists() and not overwrite:
+        raise OutputError(f"output '{p}' already exists; choose another path or pass --overwrite")
+    if p.exists() and p.is_dir() and output_format(p) != "zarr":
+        raise OutputError(f"output '{p}' is a directory")
+    parent = p.parent if str(p.parent) else Path(".")
+    if not parent.exists():
+        raise OutputError(f"output '{p}' cannot be written: directory '{parent}' does not exist")
+    if not parent.is_dir():
+        raise OutputError(f"output '{p}' cannot be written: '{parent}' is not a directory")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise OutputError(f"output '{p}' cannot be written: no write permission in '{parent}'")
+    return p
+
+
+class DatasetWriter:
+    """Appends snapshots to a NetCDF (``.nc``) or Zarr (``.zarr``) store.
+
+    NetCDF: written with the netCDF4 library along an unlimited ``time`` dimension and synced
+    after every snapshot. Zarr: each snapshot is appended along ``time`` (``to_zarr(append_dim)``).
+    """
+
+    def __init__(self, path: str | Path, *, format: str | None = None, velocity: bool = False,
+                 flux: bool = False, overwrite: bool = False, append: bool = False):
+        self.path = Path(path)
+        self.format = format or output_format(self.path)
+        self.velocity, self.flux = velocity, flux
+        self.needs_diagnostics = flux
+        self.overwrite, self.append = overwrite, append
+        self._nc = None
+        self._n = 0
+
+    def open(self, sim) -> None:
+        if self.append and self.path.exists():
+            self._n = -1  # extend an existing store
+            if self.format == "netcdf":
+                import netCDF4
+
+                self._nc = netCDF4.Dataset(self.path, "a")
+                self._n = len(self._nc.dimensions["time"])
+            return
+        check_output_path(self.path, overwrite=self.overwrite)
+        if self.overwrite and self.path.exists():
+            import shutil
+
+            shutil.rmtree(self.path) if self.path.is_dir() else self.path.unlink()
+
+    def write(self, sim, diagnostics: dict | None) -> None:
+        if self.format == "zarr":
+            first = self._n == 0
+            ds = snapshot_dataset(sim.model, diagnostics, velocity=self.velocity, flux=self.flux, static=first)
+            try:
+                if first:
+                    ds.to_zarr(self.path, mode="w-", consolidated=False)
+                else:
+                    ds.to_zarr(self.path, append_dim="time", consolidated=False)
+            except OSError as exc:
+                raise OutputError(f"output '{self.path}' cannot be written: {exc.strerror or exc}") from None
+            self._n = max(self._n, 0) + 1
+            return
+        self._write_netcdf(sim, diagnostics)
+
+    def _write_netcdf(self, sim, diagnostics):
+        import netCDF4
+
+        first = self._nc is None
+        ds = snapshot_dataset(sim.model, diagnostics, velocity=self.velocity, flux=self.flux, static=first)
+        try:
+            if first:
+                nc = netCDF4.Dataset(self.path, "w", format="NETCDF4")
+                ny, nx = sim.state.shape
+                nc.createDimension("time", None)
+                nc.createDimension("y", ny)
+                nc.createDimension("x", nx)
+                for k, v in ds.attrs.items():
+                    nc.setncattr(k, v)
+                for name in ds.variables:
+                    var = ds.variables[name]
+                    chunks = None
+                    if var.dims and var.dims[0] == "time" and var.ndim == 3:
+                        chunks = (1, ny, nx)
+                    v = nc.createVariable(name, var.dtype, var.dims, zlib=var.ndim == 3, complevel=1, chunksizes=chunks)
+                    for ak, av in var.attrs.items():
+                        v.setncattr(ak, av)
+                    if "time" not in var.dims:
+                        v[...] = var.values
+                self._nc = nc
+                self._n = 0
+            nc = self._nc
+            i = self._n
+            for name in ds.variables:
+                var = ds.variables[name]
+                if var.dims and var.dims[0] == "time":
+                    nc.variables[name][i:i + 1, ...] = var.values
+            nc.sync()
+            self._n += 1
+        except OSError as exc:
+            raise OutputError(f"output '{self.path}' cannot be written: {exc.strerror or exc}") from None
+
+    def close(self, sim) -> None:
+        if self._nc is not None:
+            self._nc.close()
+            self._nc = None
+
+
+@dataclass
+class RunResult:
+    """What :func:`open_run` gives back: the configuration, the data and the volume budget."""
+
+    path: Path
+    config: Config
+    data: xr.Dataset
+
+    @property
+    def budget(self) -> xr.Dataset:
+        return self.data[["volume", "inflow", "outflow", "budget_error"]]
+
+    def __repr__(self) -> str:
+        d = self.data
+        c = self.config
+        steps = d["time"].values
+        err = int(np.abs(d["budget_error"].values).max()) if d.sizes.get("time", 0) else 0
+        return (f"chuteflow run '{c.name}' at {self.path}: grid ny={d.sizes['y']} x nx={d.sizes['x']}, "
+                f"{d.sizes.get('time', 0)} snapshots (steps {steps.min() if len(steps) else '-'}..{steps.max() if len(steps) else '-'}), "
+                f"variables {', '.join(v for v in d.data_vars if d[v].ndim == 3)}; max |budget error| = {err} units")
+
+    def _repr_html_(self) -> str:
+        import html
+
+        return "<pre>" + html.escape(repr(self)) + "</pre>" + self.data._repr_html_()
+
+
+def open_run(path: str | Path) -> RunResult:
+    """Open a chuteflow result (NetCDF or Zarr) with its configuration and budget."""
+    p = Path(path)
+    if not p.exists():
+        raise OutputError(f"run '{p}' does not exist")
+    try:
+        if output_format(p) == "zarr" or p.is_dir():
+            ds = xr.open_zarr(p, consolidated=False)
+        else:
+            ds = xr.open_dataset(p, engine="netcdf4")
+    except (OSError, ValueError, KeyError) as exc:
+        raise OutputError(f"run '{p}' cannot be read as a chuteflow result: {exc}") from None
+    if "solid" in ds:
+        ds["solid"] = ds["solid"].astype(bool)
+    if "config_json" not in ds.attrs:
+        raise OutputError(f"run '{p}' has no chuteflow configuration (attribute config_json)")
+    config = config_from_dict(json.loads(ds.attrs["config_json"]))
+    return RunResult(p, config, ds)
