@@ -1,0 +1,425 @@
+"""Static figures of surfaces and runs. Each function returns a matplotlib Figure."""
+
+from __future__ import annotations
+
+from typing import Mapping, Sequence
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.colors import LightSource, ListedColormap, Normalize
+from matplotlib.figure import Figure
+
+__all__ = ["relief", "surface3d", "depth_map", "slope_histogram", "velocity_profiles", "spacetime",
+           "regime_diagram", "snapshot_figure", "KINDS"]
+
+#: the figure kinds of :func:`snapshot_figure` (and of ``chuteflow plot --kind``)
+KINDS = ("relief", "surface3d", "depth", "histogram", "profiles", "spacetime")
+
+_X_LABEL = "x (cross-stream, cells)"
+_Y_LABEL = "y (streamwise, downhill, cells)"
+_OBSTACLE = "black"
+
+
+# ---------------------------------------------------------------------------------- helpers
+
+def _is_axes(obj) -> bool:
+    return obj is None or isinstance(obj, Axes)
+
+
+def _shift(ax, *args):
+    """Allow the leading Axes argument to be left out: ``f(field)`` == ``f(None, field)``."""
+    if _is_axes(ax):
+        return (ax, *args)
+    return (None, ax, *args[:-1]) if args else (None, ax)
+
+
+def _figure(ax, *, figsize=(6.0, 5.0), projection=None):
+    if ax is not None:
+        return ax.figure, ax
+    fig = Figure(figsize=figsize, layout="constrained")
+    return fig, fig.add_subplot(projection=projection)
+
+
+def _field(a, name: str) -> np.ndarray:
+    if a is None:
+        raise ValueError(f"{name} is required")
+    arr = np.asarray(getattr(a, "values", a), dtype=np.float64)
+    if arr.ndim != 2:
+        raise ValueError(f"{name} must be a 2D field (ny, nx), got shape {arr.shape}")
+    return arr
+
+
+def _mask(solid, shape) -> np.ndarray:
+    if solid is None:
+        return np.zeros(shape, dtype=bool)
+    m = np.asarray(getattr(solid, "values", solid), dtype=bool)
+    if m.shape != shape:
+        raise ValueError(f"solid has shape {m.shape}, the field {shape}")
+    return m
+
+
+def _detrend_plane(z: np.ndarray, open_: np.ndarray) -> np.ndarray:
+    ny, nx = z.shape
+    yy, xx = np.mgrid[0:ny, 0:nx]
+    if open_.sum() < 3:
+        return z - np.nanmean(z)
+    A = np.column_stack([np.ones(open_.sum()), yy[open_], xx[open_]])
+    coef, *_ = np.linalg.lstsq(A, z[open_], rcond=None)
+    return z - (coef[0] + coef[1] * yy + coef[2] * xx)
+
+
+def _fill_solid(z: np.ndarray, solid: np.ndarray) -> np.ndarray:
+    """Surface with solid cells raised to the highest open height (obstacles stand up)."""
+    if not solid.any() or solid.all():
+        return z
+    z = z.copy()
+    z[solid] = np.max(z[~solid])
+    return z
+
+
+def _draw_obstacles(ax, solid: np.ndarray, *, color=_OBSTACLE, outline="white", label="obstacle"):
+    if not solid.any():
+        return
+    ny, nx = solid.shape
+    ax.imshow(np.ma.masked_where(~solid, np.ones(solid.shape)), cmap=ListedColormap([color]),
+              origin="upper", interpolation="nearest", extent=(-0.5, nx - 0.5, ny - 0.5, -0.5), zorder=3)
+    if outline and 1 < ny and 1 < nx:
+        ax.contour(solid.astype(float), levels=[0.5], colors=[outline], linewidths=0.6, zorder=4)
+
+
+def _title(ax, title, default):
+    t = default if title is None else title
+    if t:
+        ax.set_title(t)
+
+
+# ---------------------------------------------------------------------------------- figures
+
+def relief(ax, height=None, *, solid=None, azdeg: float = 315.0, altdeg: float = 45.0,
+           vert_exag: float = 1.0, cmap="gist_earth", blend_mode: str = "soft", detrend: bool = False,
+           colorbar: bool = True, title: str | None = None, figsize=(6.0, 5.0)) -> Figure:
+    """Shaded relief of a surface: ``matplotlib.colors.LightSource`` hillshade over a colour map.
+
+    Parameters
+    ----------
+    ax : Axes or None
+        Where to draw (None: a new figure). May be left out: ``relief(height)``.
+    height : array (ny, nx)
+        Free-surface height (or depth); row 0 is upstream, at the top of the picture.
+    solid : bool array, optional
+        Obstacles and walls, drawn black.
+    azdeg, altdeg, vert_exag, blend_mode :
+        Light direction, vertical exaggeration and blend of :class:`~matplotlib.colors.LightSource`.
+    detrend : bool
+        Subtract the best-fit plane first (shows bumps on a steep chute).
+    """
+    ax, height = _shift(ax, height)
+    z = _field(height, "height")
+    sol = _mask(solid, z.shape)
+    if detrend:
+        z = _detrend_plane(z, ~sol)
+    fig, ax = _figure(ax, figsize=figsize)
+    zs = _fill_solid(z, sol)
+    open_vals = z[~sol] if (~sol).any() else z.ravel()
+    lo, hi = float(np.min(open_vals)), float(np.max(open_vals))
+    if hi <= lo:
+        hi = lo + 1.0
+    norm = Normalize(lo, hi)
+    ls = LightSource(azdeg=azdeg, altdeg=altdeg)
+    import matplotlib
+
+    cm = matplotlib.colormaps[cmap] if isinstance(cmap, str) else cmap
+    rgb = ls.shade(zs, cmap=cm, norm=norm, vert_exag=vert_exag, blend_mode=blend_mode, dx=1.0, dy=1.0)
+    ny, nx = z.shape
+    ax.imshow(rgb, origin="upper", interpolation="nearest", extent=(-0.5, nx - 0.5, ny - 0.5, -0.5))
+    _draw_obstacles(ax, sol)
+    ax.set_xlabel(_X_LABEL)
+    ax.set_ylabel(_Y_LABEL)
+    if colorbar:
+        from matplotlib.cm import ScalarMappable
+
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cm), ax=ax, shrink=0.85,
+                     label="height - plane (h.u.)" if detrend else "height (h.u.)")
+    _title(ax, title, "shaded relief")
+    return fig
+
+
+def surface3d(ax, height=None, *, solid=None, stride: int | None = None, cmap="viridis",
+              elev: float = 35.0, azim: float = -60.0, tilt: float = 0.0, z_aspect: float = 0.35,
+              azdeg: float = 315.0, altdeg: float = 45.0, title: str | None = None,
+              figsize=(7.0, 5.5)) -> Figure:
+    """3D view of a surface (mplot3d), hill-shaded, like the paper's surface figures.
+
+    ``tilt`` adds an average inclination ``-tilt * y`` for the picture only (as in the paper's
+    Fig. 3, where a periodic domain is drawn inclined). ``stride`` thins large grids (default:
+    at most ~150 points a side); ``z_aspect`` is the height of the box relative to its longer side.
+    """
+    ax, height = _shift(ax, height)
+    z = _field(height, "height")
+    sol = _mask(solid, z.shape)
+    ny, nx = z.shape
+    if tilt:
+        z = z - tilt * np.arange(ny)[:, None]
+    zs = _fill_solid(z, sol)
+    s = stride or max(1, int(np.ceil(max(ny, nx) / 150)))
+    fig, ax = _figure(ax, figsize=figsize, projection="3d")
+    if not hasattr(ax, "plot_surface"):
+        raise ValueError("surface3d needs a 3D Axes (projection='3d')")
+    Y, X = np.mgrid[0:ny:s, 0:nx:s]
+    Z = zs[::s, ::s]
+    import matplotlib
+
+    cm = matplotlib.colormaps[cmap] if isinstance(cmap, str) else cmap
+    lo, hi = float(Z.min()), float(Z.max())
+    norm = Normalize(lo, hi if hi > lo else lo + 1.0)
+    colors = LightSource(azdeg=azdeg, altdeg=altdeg).shade(Z, cmap=cm, norm=norm, blend_mode="soft")
+    solid_s = sol[::s, ::s]
+    colors[solid_s] = (0.05, 0.05, 0.05, 1.0)
+    ax.plot_surface(X, Y, Z, facecolors=colors, rstride=1, cstride=1, linewidth=0, antialiased=False,
+                    shade=False)
+    ax.set_box_aspect((nx, ny, z_aspect * max(nx, ny)))
+    ax.view_init(elev=elev, azim=azim)
+    ax.set_xlabel("x (cells)")
+    ax.set_ylabel("y (cells, downhill)")
+    ax.set_zlabel("height (h.u.)")
+    ax.set_ylim(ny - 1, 0) if ny > 1 else None  # downhill away from the viewer's left
+    _title(ax, title, "surface")
+    return fig
+
+
+def depth_map(ax, depth=None, *, solid=None, cmap="cividis", vmin=None, vmax=None,
+              contours: int | Sequence[float] | None = None, colorbar: bool = True,
+              title: str | None = None, figsize=(6.0, 5.0)) -> Figure:
+    """Map of the material depth with the obstacles drawn (black, white outline).
+
+    ``contours``: a number of levels or the levels at which to draw depth contours (e.g. to
+    pick out a shock as the line where the depth jumps, paper Fig. 4).
+    """
+    ax, depth = _shift(ax, depth)
+    d = _field(depth, "depth")
+    sol = _mask(solid, d.shape)
+    fig, ax = _figure(ax, figsize=figsize)
+    ny, nx = d.shape
+    im = ax.imshow(np.ma.masked_where(sol, d), origin="upper", cmap=cmap, vmin=vmin, vmax=vmax,
+                   interpolation="nearest", extent=(-0.5, nx - 0.5, ny - 0.5, -0.5))
+    if contours is not None and ny > 1 and nx > 1:
+        ax.contour(np.ma.masked_where(sol, d), levels=contours, colors="white", linewidths=0.5, alpha=0.7)
+    _draw_obstacles(ax, sol)
+    ax.set_xlabel(_X_LABEL)
+    ax.set_ylabel(_Y_LABEL)
+    if colorbar:
+        fig.colorbar(im, ax=ax, shrink=0.85, label="depth Z - B (h.u.)")
+    _title(ax, title, "depth")
+    return fig
+
+
+def _cell_slopes(z, sol, periodic):
+    try:
+        from chuteflow.analysis.slopes import cell_slopes
+    except ImportError:  # pragma: no cover - the analysis package is optional here
+        cell_slopes = None
+    if cell_slopes is not None:
+        return cell_slopes(z, periodic=periodic, solid=sol)[2]
+    gy = np.abs(np.diff(z, axis=0, append=z[:1] if periodic[0] else z[-1:]))
+    gx = np.abs(np.diff(z, axis=1, append=z[:, :1] if periodic[1] else z[:, -1:]))
+    return np.where(sol, 0.0, gx + gy)
+
+
+def slope_histogram(ax, height=None, *, solid=None, periodic=(True, True), bins: int = 50,
+                    beta: float | None = None, density: bool = False, title: str | None = None,
+                    figsize=(6.0, 3.5)) -> Figure:
+    """Histogram of the model's total slope ``|s_X| + |s_Y|`` (paper Fig. 2, bottom).
+
+    ``beta``, if given, marks the repose slope ``1/beta`` below which flow stops.
+    """
+    ax, height = _shift(ax, height)
+    z = _field(height, "height")
+    sol = _mask(solid, z.shape)
+    total = _cell_slopes(z, sol, tuple(bool(p) for p in periodic))
+    vals = total[~sol]
+    fig, ax = _figure(ax, figsize=figsize)
+    ax.hist(vals, bins=bins, density=density, color="0.35", edgecolor="white", linewidth=0.4)
+    if beta:
+        ax.axvline(1.0 / beta, color="tab:red", linestyle="--", linewidth=1.2, label=f"repose 1/beta = {1 / beta:g}")
+        ax.legend(frameon=False)
+    ax.set_xlabel("slope |s_X| + |s_Y| (h.u./cell)")
+    ax.set_ylabel("fraction of cells" if density else "cells")
+    _title(ax, title, "slope histogram")
+    return fig
+
+
+def velocity_profiles(ax, vx=None, vy=None, *, solid=None, depth=None, rows=None,
+                      title: str | None = None, figsize=(6.5, 4.0)) -> Figure:
+    """Cross-stream profiles of the velocity memory, averaged over each streamwise column
+    (paper Fig. 5c): streamwise ``vy`` and cross-stream ``vx`` against x; optionally the mean
+    depth on a second axis. ``rows`` (slice or index array) restricts the average.
+    """
+    if not _is_axes(ax):
+        ax, vx, vy = None, ax, vx
+    u = _field(vx, "vx")
+    v = _field(vy, "vy")
+    sol = _mask(solid, u.shape)
+    sel = slice(None) if rows is None else rows
+    w = (~sol)[sel].astype(float)
+    n = np.maximum(w.sum(axis=0), 1.0)
+
+    def colmean(a):
+        return np.where(w.sum(axis=0) > 0, (a[sel] * w).sum(axis=0) / n, np.nan)
+
+    fig, ax = _figure(ax, figsize=figsize)
+    x = np.arange(u.shape[1])
+    ax.plot(x, colmean(v), color="tab:blue", label="streamwise v_y")
+    ax.plot(x, colmean(u), color="tab:orange", label="cross-stream v_x")
+    ax.axhline(0.0, color="0.6", linewidth=0.6)
+    ax.set_xlabel(_X_LABEL)
+    ax.set_ylabel("velocity memory (h.u./cell)")
+    handles, labels = ax.get_legend_handles_labels()
+    if depth is not None:
+        d = _field(depth, "depth")
+        ax2 = ax.twinx()
+        ax2.plot(x, colmean(d), color="0.4", linestyle=":", label="depth")
+        ax2.set_ylabel("mean depth (h.u.)")
+        h2, l2 = ax2.get_legend_handles_labels()
+        handles, labels = handles + h2, labels + l2
+    ax.legend(handles, labels, frameon=False, loc="best")
+    _title(ax, title, "velocity profiles")
+    return fig
+
+
+def spacetime(ax, data=None, *, times=None, along: str = "y", solid=None, anomaly: bool = False,
+              cmap="magma", colorbar: bool = True, label: str = "depth (h.u.)",
+              title: str | None = None, figsize=(6.0, 5.0)) -> Figure:
+    """Space-time diagram: a field averaged across one axis, position against time.
+
+    ``data`` is a series ``[t, y, x]`` (array or DataArray) or an already reduced ``[t, position]``
+    array. ``along='y'`` keeps the streamwise position (mean over x, open cells only; bumps
+    travelling up- or downstream are slanted lines), ``'x'`` the cross-stream one (stripes).
+    ``anomaly`` subtracts each time's spatial mean.
+    """
+    ax, data = _shift(ax, data)
+    if times is None and hasattr(data, "coords") and "time" in getattr(data, "coords", {}):
+        times = np.asarray(data["time"].values)
+    arr = np.asarray(getattr(data, "values", data), dtype=np.float64)
+    if along not in ("x", "y"):
+        raise ValueError("along must be 'x' or 'y'")
+    if arr.ndim == 3:
+        sol = _mask(solid, arr.shape[1:])
+        w = (~sol).astype(float)
+        axis = 2 if along == "y" else 1
+        n = w.sum(axis=axis - 1)
+        arr = np.where(n > 0, (arr * w).sum(axis=axis) / np.maximum(n, 1.0), np.nan)
+    elif arr.ndim != 2:
+        raise ValueError(f"data must be [t, y, x] or [t, position], got shape {arr.shape}")
+    if anomaly:
+        arr = arr - np.nanmean(arr, axis=1, keepdims=True)
+    nt, npos = arr.shape
+    t = np.arange(nt) if times is None else np.asarray(times, dtype=float)
+    fig, ax = _figure(ax, figsize=figsize)
+    if nt > 1:
+        t_edges = np.concatenate([[t[0] - 0.5 * (t[1] - t[0])], 0.5 * (t[1:] + t[:-1]), [t[-1] + 0.5 * (t[-1] - t[-2])]])
+    else:
+        t_edges = np.array([t[0] - 0.5, t[0] + 0.5])
+    p_edges = np.arange(npos + 1) - 0.5
+    mesh = ax.pcolormesh(p_edges, t_edges, arr, cmap=cmap, shading="flat")
+    ax.set_xlabel(_Y_LABEL if along == "y" else _X_LABEL)
+    ax.set_ylabel("time (steps)")
+    if colorbar:
+        fig.colorbar(mesh, ax=ax, shrink=0.85, label=("anomaly of " if anomaly else "") + label)
+    _title(ax, title, "space-time diagram")
+    return fig
+
+
+def regime_diagram(values, regimes=None, *, ys=None, ax=None, order: Sequence[str] | None = None,
+                   colors: Mapping[str, str] | None = None, xlabel: str = "parameter",
+                   ylabel: str | None = None, title: str | None = None, annotate: bool = False,
+                   figsize=(6.5, 3.0)) -> Figure:
+    """Categorical regime map over one parameter (a strip) or two (a scatter).
+
+    ``values`` are the parameter values (or a mapping ``{value: regime}``), ``regimes`` the
+    regime label of each; ``ys`` a second parameter for a 2D diagram. ``order`` fixes the legend
+    order of the regimes, ``colors`` their colours.
+    """
+    if regimes is None:
+        if not isinstance(values, Mapping):
+            raise ValueError("regime_diagram needs regimes, or values as a mapping {value: regime}")
+        values, regimes = list(values.keys()), list(values.values())
+    xs = np.asarray(list(values), dtype=float)
+    labels = [str(r) for r in regimes]
+    if len(labels) != xs.size:
+        raise ValueError(f"{xs.size} values but {len(labels)} regimes")
+    yv = None if ys is None else np.asarray(list(ys), dtype=float)
+    if yv is not None and yv.size != xs.size:
+        raise ValueError(f"{xs.size} values but {yv.size} ys")
+    kinds = list(order) if order is not None else list(dict.fromkeys(labels))
+    kinds += [k for k in dict.fromkeys(labels) if k not in kinds]
+    import matplotlib
+
+    palette = matplotlib.colormaps["tab10"]
+    cmap = {k: (colors or {}).get(k, palette(i % 10)) for i, k in enumerate(kinds)}
+    markers = "osD^v<>ph*"
+    fig, ax = _figure(ax, figsize=figsize if yv is None else (6.0, 5.0))
+    for i, k in enumerate(kinds):
+        sel = np.array([lab == k for lab in labels], dtype=bool)
+        if not sel.any():
+            continue
+        y = np.zeros(sel.sum()) if yv is None else yv[sel]
+        ax.scatter(xs[sel], y, s=70, color=cmap[k], marker=markers[i % len(markers)], label=k,
+                   edgecolor="black", linewidth=0.5, zorder=3)
+        if annotate:
+            for xv, yy in zip(xs[sel], y):
+                ax.annotate(k, (xv, yy), textcoords="offset points", xytext=(0, 7), ha="center", fontsize=7)
+    if yv is None:
+        # shade the interval that each regime occupies between neighbouring samples
+        idx = np.argsort(xs)
+        sx, sl = xs[idx], [labels[j] for j in idx]
+        for j in range(len(sx)):
+            lo = sx[j] if j == 0 else 0.5 * (sx[j - 1] + sx[j])
+            hi = sx[j] if j == len(sx) - 1 else 0.5 * (sx[j] + sx[j + 1])
+            ax.axvspan(lo, hi, color=cmap[sl[j]], alpha=0.18, linewidth=0)
+        ax.set_yticks([])
+        ax.set_ylim(-1, 1)
+    else:
+        ax.set_ylabel(ylabel or "parameter 2")
+    ax.set_xlabel(xlabel)
+    ax.legend(frameon=False, loc="upper center", bbox_to_anchor=(0.5, -0.25 if yv is None else -0.15),
+              ncol=min(len(kinds), 4))
+    _title(ax, title, "flow regimes")
+    return fig
+
+
+# ---------------------------------------------------------------------------------- from runs
+
+def snapshot_figure(source, kind: str = "relief", *, time: int | None = None, **options) -> Figure:
+    """One figure of ``kind`` (see :data:`KINDS`) from a run path, RunResult or Dataset.
+
+    ``time`` is the step of the snapshot (default: the last; ignored by ``spacetime``, which
+    uses every snapshot). Other options go to the plotting function.
+    """
+    from chuteflow.errors import ChuteflowError
+    from chuteflow.plotting.data import as_dataset, periodicity, snapshot_fields
+
+    if kind not in KINDS:
+        raise ChuteflowError(f"unknown plot kind '{kind}'; choose one of {', '.join(KINDS)}")
+    ds = as_dataset(source)
+    if kind == "spacetime":
+        solid = ds["solid"].values.astype(bool) if "solid" in ds else None
+        return spacetime(None, ds["depth"], solid=solid, **options)
+    f = snapshot_fields(ds, time)
+    step = f["step"]
+    cfg = f.get("config")
+    name = f"'{cfg.name}' " if cfg is not None else ""
+    if kind == "relief":
+        return relief(None, f["height"], solid=f["solid"], title=options.pop("title", f"{name}surface, step {step}"), **options)
+    if kind == "surface3d":
+        return surface3d(None, f["height"], solid=f["solid"], title=options.pop("title", f"{name}step {step}"), **options)
+    if kind == "depth":
+        return depth_map(None, f["depth"], solid=f["solid"], title=options.pop("title", f"{name}depth, step {step}"), **options)
+    if kind == "histogram":
+        beta = cfg.rules.beta if cfg is not None else None
+        return slope_histogram(None, f["height"], solid=f["solid"], periodic=periodicity(cfg), beta=beta,
+                               title=options.pop("title", f"{name}slopes, step {step}"), **options)
+    # profiles
+    if "vx" not in f or "vy" not in f:
+        raise ChuteflowError("the run has no velocity memory (vx, vy); run it with --set run.velocity=true")
+    return velocity_profiles(None, f["vx"], f["vy"], solid=f["solid"], depth=f["depth"],
+                             title=options.pop("title", f"{name}velocity profiles, step {step}"), **options)
