@@ -1,0 +1,188 @@
+"""Hand-computed small cases, one per boundary kind of section 2.3, and solid cells."""
+
+import numpy as np
+import pytest
+
+from chuteflow.kernels.fixedpoint import SCALE
+from conftest import make_model
+
+
+def units(a):
+    return int(a * SCALE)
+
+
+def step1(m):
+    d = {}
+    m.step(1, diagnostics=d)
+    return d
+
+
+def row(values):
+    return [list(values)]
+
+
+def test_periodic_hop_wraps_around(kernel):
+    # x-row of 7: cell 0 at 16 sees 6 across the periodic edge (x = 6) and 10 at x = 1:
+    # drop 10 toward -x, hop int(0.5*10) = 5: 0 - 5 wraps to x = 2; amount 0.1*10 = 1.
+    m = make_model(row([16, 10, 10, 10, 10, 10, 6]), kernel=kernel)
+    d = step1(m)
+    assert d["hop_x"][0, 0] == -5
+    assert m.state.surface()[0, 2] == pytest.approx(11.0, abs=0)
+    # mirrored: cell 6 hops +5 and wraps to x = 4
+    m = make_model(row([6, 10, 10, 10, 10, 10, 16]), kernel=kernel)
+    d = step1(m)
+    assert d["hop_x"][0, 6] == 5
+    assert m.state.surface()[0, 4] == pytest.approx(11.0, abs=0)
+
+
+def test_no_flux_wall_has_zero_gradient_and_stops_hops(kernel):
+    opts = {"boundary.left": "no_flux", "boundary.right": "no_flux"}
+    # cell 0 at 14: the wall ghost equals its own height, so only the drop of 4 to +x counts
+    m = make_model(row([14, 10, 10, 10, 10]), kernel=kernel, **opts)
+    d = step1(m)
+    assert d["hop_x"][0, 0] == 2
+    # cell 4 at 30 drops 20 toward -x: hop -10 is stopped at the wall cell x = 0
+    m = make_model(row([10, 10, 10, 10, 30]), kernel=kernel, **opts)
+    step1(m)
+    z = m.state.surface()[0]
+    assert z[0] == pytest.approx(10 + units(2.0) / SCALE, abs=0)
+    assert m.state.budget().error == 0
+
+
+def test_stress_free_reflects_back_an_equal_distance(kernel):
+    # cell 3 at 20 (neighbours 19 and 10): drop 10 to +x, hop 5 -> 8, past the last cell 4
+    # by 4: reflected to 2*4 - 8 = 0.
+    opts = {"boundary.left": "stress_free", "boundary.right": "stress_free"}
+    m = make_model(row([10, 10, 19, 20, 10]), kernel=kernel, **opts)
+    step1(m)
+    z = m.state.surface()[0]
+    moved = units(0.1 * 10) / SCALE
+    assert z[0] == pytest.approx(10 + moved, abs=0)
+    # the same hop at a no_flux wall stops at x = 4
+    m = make_model(row([10, 10, 19, 20, 10]), kernel=kernel, **{"boundary.left": "no_flux", "boundary.right": "no_flux"})
+    step1(m)
+    assert m.state.surface()[0, 4] == pytest.approx(10 + moved, abs=0)
+
+
+def test_stress_free_ghost_mirrors_the_interior(kernel):
+    # left edge cell at 14, x=1 at 10: the ghost is x=1 (10), so drops 4 both ways (a tie)
+    opts = {"boundary.left": "stress_free", "boundary.right": "stress_free"}
+    hops = set()
+    for seed in range(8):
+        m = make_model(row([14, 10, 10, 10, 10]), kernel=kernel, **opts, **{"run.seed": seed})
+        hops.add(int(step1(m)["hop_x"][0, 0]))
+    assert hops == {-2, 2}
+
+
+def test_wall_friction_reduces_the_streamwise_slope_at_the_wall(kernel):
+    # g0 = 3 everywhere; friction 1 at the x = 0 wall column only
+    m = make_model(np.full((4, 3), 10.0), kernel=kernel,
+                   **{"rules.g0": 3.0, "rules.wall_friction": 1.0,
+                      "boundary.left": "wall_friction", "boundary.right": "no_flux"})
+    step1(m)
+    assert np.all(m.state.vy[:, 0] == 2.0) and np.all(m.state.vy[:, 1:] == 3.0)
+
+
+def test_no_slip_wall_has_no_streamwise_motion(kernel):
+    m = make_model(np.full((4, 3), 10.0), kernel=kernel,
+                   **{"rules.g0": 3.0, "boundary.left": "no_flux", "boundary.right": "no_slip"})
+    d = step1(m)
+    assert np.all(d["hop_y"][:, 2] == 0) and np.all(d["hop_y"][:, :2] == 1)
+    assert np.all(m.state.vy[:, 2] == 0.0)
+
+
+COLUMN = {"grid.nx": 1}
+
+
+def test_inflow_gradient(kernel):
+    # ghost row = row 0 + 4: it emits alpha*4 = 0.4 with hop int(0.5*4) = 2 -> row 1
+    m = make_model(np.full(5, 10.0), kernel=kernel,
+                   **{"boundary.top": "inflow_gradient", "boundary.inflow_gradient": 4.0, "boundary.bottom": "no_flux"})
+    step1(m)
+    z = m.state.surface()[:, 0]
+    assert z[1] == pytest.approx(10 + units(0.4) / SCALE, abs=0)
+    assert m.state.inflow == units(0.4)
+    assert m.state.budget().error == 0
+
+
+def test_inflow_depth(kernel):
+    # base 4,3,2,1,0 with depth 2: Z = 6..2. Ghost base 2*4 - 3 = 5, depth 6 -> ghost 11.
+    # Drop 5 into row 0: hop int(2.5) = 2 -> row 1, amount 0.5.
+    base = [4, 3, 2, 1, 0]
+    m = make_model([6, 5, 4, 3, 2], base=base, kernel=kernel,
+                   **{"boundary.top": "inflow_depth", "boundary.inflow_depth": 6.0, "boundary.bottom": "no_flux"})
+    step1(m)
+    assert m.state.inflow == units(0.5)
+    assert m.state.budget().error == 0
+
+
+def test_inflow_height(kernel):
+    # ghost surface = base of row 0 (4) + 6 = 10; drop 4 into row 0 (6): amount 0.4, row 1
+    base = [4, 3, 2, 1, 0]
+    m = make_model([6, 5, 4, 3, 2], base=base, kernel=kernel,
+                   **{"boundary.top": "inflow_height", "boundary.inflow_height": 6.0, "boundary.bottom": "no_flux"})
+    step1(m)
+    assert m.state.inflow == units(0.4)
+
+
+def test_outflow_gradient(kernel):
+    # last row sees a ghost 4 lower: hop 2 past the end, 0.4 leaves
+    m = make_model(np.full(5, 10.0), kernel=kernel,
+                   **{"boundary.top": "no_flux", "boundary.bottom": "outflow_gradient", "boundary.outflow_gradient": 4.0})
+    step1(m)
+    assert m.state.outflow == units(0.4)
+    assert m.state.surface()[4, 0] == pytest.approx(10 - units(0.4) / SCALE, abs=0)
+    assert m.state.budget().error == 0
+
+
+def test_free_outflow_continues_the_slope(kernel):
+    # base slope 4: the ghost below the last row continues the drop of 4; material falls off
+    base = [16, 12, 8, 4, 0]
+    m = make_model([17, 13, 9, 5, 1], base=base, kernel=kernel,
+                   **{"boundary.top": "no_flux", "boundary.bottom": "free_outflow"})
+    step1(m)
+    assert m.state.outflow == 2 * units(0.4)
+    assert m.state.budget().error == 0
+
+
+def test_free_outflow_ghost_is_always_lower(kernel):
+    # on flat ground the ghost is one fixed-point unit lower: the last row sees downhill
+    # toward the outlet (and only there), however small the drop
+    m = make_model(np.full(3, 10.0), kernel=kernel, **{"boundary.top": "no_flux", "boundary.bottom": "free_outflow"})
+    step1(m)
+    assert m.state.vy[2, 0] > 0 and m.state.vy[1, 0] == 0 and m.state.vy[0, 0] == 0
+
+
+def test_hop_into_a_solid_cell_is_walked_back(kernel):
+    # cell 0 at 19 hops 4 toward +y; rows 3 and 4 are solid: it lands on row 2
+    solid = np.zeros((6, 1), dtype=bool)
+    solid[3:5] = True
+    m = make_model([19, 10, 10, 0, 0, 10], solid=solid, kernel=kernel,
+                   **{"boundary.top": "no_flux", "boundary.bottom": "no_flux"})
+    d = step1(m)
+    assert d["hop_y"][0, 0] == 4
+    z = m.state.surface()[:, 0]
+    assert z[2] == pytest.approx(10 + units(0.9) / SCALE, abs=0)
+    assert np.all(m.state.depth()[3:5, 0] == 0)
+
+
+def test_solid_neighbours_have_zero_gradient(kernel):
+    # a solid neighbour never counts as downhill: the cell at 14 next to a solid cell moves away
+    solid = np.zeros((1, 5), dtype=bool)
+    solid[0, 1] = True
+    m = make_model(row([10, 0, 14, 12, 10]), solid=solid, kernel=kernel)
+    d = step1(m)
+    assert d["hop_x"][0, 2] == 1
+
+
+def test_budget_is_exact_with_inflow_and_outflow(kernel):
+    from chuteflow.config import load_config
+    from chuteflow.model import Model
+
+    cfg = load_config("chute", overrides={"grid.nx": 8, "grid.ny": 12, "rules.base_slope": 9.0,
+                                          "obstacle.kind": "wedge", "obstacle.length": 4, "obstacle.width": 4})
+    m = Model(cfg, kernel=kernel)
+    for _ in range(6):
+        m.step(1)
+        assert m.state.budget().error == 0
+    assert m.state.inflow > 0 and m.state.outflow > 0
