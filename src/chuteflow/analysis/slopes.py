@@ -1,0 +1,124 @@
+"""Slope statistics of a surface as the cellular automaton sees them (paper Eq. 1, Fig. 2)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ._common import Result, as_field, as_mask
+
+__all__ = ["SlopeHistogram", "cell_slopes", "slope_histogram", "slope_cutoff"]
+
+
+def _drops(z: np.ndarray, solid: np.ndarray, axis: int, periodic: bool) -> np.ndarray:
+    """Largest downhill drop ``max(z - z_nbr, 0)`` to the two neighbours along ``axis``.
+
+    Missing neighbours (beyond a non-periodic edge) and solid neighbours contribute 0.
+    """
+    best = np.zeros_like(z)
+    for shift in (1, -1):
+        nbr = np.roll(z, shift, axis=axis)
+        nsolid = np.roll(solid, shift, axis=axis)
+        drop = np.maximum(z - nbr, 0.0)
+        drop[nsolid] = 0.0
+        if not periodic:
+            edge = [slice(None)] * z.ndim
+            edge[axis] = 0 if shift == 1 else -1
+            drop[tuple(edge)] = 0.0
+        np.maximum(best, drop, out=best)
+    return best
+
+
+def cell_slopes(height, *, periodic=(True, True), solid=None):
+    """Per-cell downhill slopes of the model, ``(s_y, s_x, total)``.
+
+    Parameters
+    ----------
+    height : array_like, shape (ny, nx)
+        Free-surface height ``Z[y, x]``.
+    periodic : (bool, bool)
+        Periodicity of the (y, x) axes. On a non-periodic axis the edge cell has one neighbour.
+    solid : array_like of bool, optional
+        Solid cells; they are neither measured nor used as neighbours.
+
+    Returns
+    -------
+    s_y, s_x, total : ndarray
+        ``s_X = max(Z - Z[x-1], Z - Z[x+1], 0)`` (Eq. 1a: the drop to the lower X neighbour,
+        the larger one at a local maximum, 0 at a local minimum), ``s_Y`` likewise along y
+        (Eq. 1b, without any body-force term), and ``total = |s_X| + |s_Y|``, the quantity the
+        repose criterion ``total < 1/beta`` of the paper applies to. Solid cells are 0.
+    """
+    z = as_field(height, name="height")
+    sol = as_mask(solid, z.shape)
+    py, px = (bool(p) for p in periodic)
+    sy = _drops(z, sol, 0, py)
+    sx = _drops(z, sol, 1, px)
+    sy[sol] = 0.0
+    sx[sol] = 0.0
+    return sy, sx, np.abs(sx) + np.abs(sy)
+
+
+@dataclass(frozen=True, eq=False)
+class SlopeHistogram(Result):
+    """Histogram of total slopes and its cut-off.
+
+    Attributes
+    ----------
+    counts, edges : histogram of ``total`` slope (``len(edges) == len(counts) + 1``).
+    cutoff : the ``quantile`` of the slopes (a robust maximum).
+    maximum, mean : plain maximum and mean slope.
+    quantile : the quantile used for ``cutoff``.
+    n_cells : number of cells measured (fluid cells).
+    """
+
+    counts: np.ndarray
+    edges: np.ndarray
+    cutoff: float
+    maximum: float
+    mean: float
+    quantile: float
+    n_cells: int
+
+    def fraction_below(self, slope: float) -> float:
+        """Fraction of measured cells whose slope is below ``slope`` (from the histogram bins)."""
+        centres = 0.5 * (self.edges[1:] + self.edges[:-1])
+        n = self.counts.sum()
+        return float(self.counts[centres < slope].sum() / n) if n else 0.0
+
+
+def slope_histogram(height, *, periodic=(True, True), bins=50, range=None, solid=None,
+                    quantile=0.995) -> SlopeHistogram:
+    """Histogram of the model's total slope ``|s_X| + |s_Y|`` (see :func:`cell_slopes`).
+
+    Parameters
+    ----------
+    height : array_like (ny, nx)
+        Free-surface height.
+    periodic : (bool, bool)
+        Periodicity of the (y, x) axes (Fig. 2 is periodic in both).
+    bins, range :
+        Passed to :func:`numpy.histogram`.
+    solid : bool array, optional
+        Solid cells, excluded.
+    quantile : float
+        ``cutoff = Q_quantile(total)``: a maximum that ignores the few most extreme cells.
+        After relaxation (Fig. 2) it sits just under the repose slope ``1/beta``.
+    """
+    if not 0.0 < quantile <= 1.0:
+        raise ValueError("quantile must lie in (0, 1]")
+    _, _, total = cell_slopes(height, periodic=periodic, solid=solid)
+    sol = as_mask(solid, total.shape)
+    vals = total[~sol]
+    if vals.size == 0:
+        raise ValueError("no fluid cells to measure")
+    counts, edges = np.histogram(vals, bins=bins, range=range)
+    return SlopeHistogram(counts=counts, edges=edges, cutoff=float(np.quantile(vals, quantile)),
+                          maximum=float(vals.max()), mean=float(vals.mean()),
+                          quantile=float(quantile), n_cells=int(vals.size))
+
+
+def slope_cutoff(height, *, periodic=(True, True), solid=None, quantile=0.995) -> float:
+    """The robust maximum slope ``Q_quantile(|s_X| + |s_Y|)`` over fluid cells (a float)."""
+    return slope_histogram(height, periodic=periodic, solid=solid, quantile=quantile).cutoff
