@@ -6,14 +6,27 @@ time, and wheels on every platform the field uses. The maths of the step is stat
 ``docs/model.md``; :mod:`chuteflow.kernels.reference` is a plain, independent statement of the
 same rule used as the oracle in the tests. Both must agree bit for bit.
 
-Structure of one step (synchronous update):
+Structure (see ``docs/performance.md``): all ``nsteps`` run inside one compiled call. One step
+(synchronous update) is
 
-1. *emit* (parallel over rows): every cell reads its four neighbours in the state at the start
-   of the step, computes its signed gradient vector, updates its velocity memory in place (it
-   reads only its own previous value), and records the integer amount ``q`` it emits and the
-   flat index of the cell it lands on (``-1``: it left through an outlet).
-2. *deposit*: integer adds. Integer addition is associative, so the result is the same for any
-   order of deposits and any number of threads.
+1. *inlet* (serial, one row): the inlet ghost row emits from the heights at the start of the step.
+2. *bands* (parallel): the rows are cut into one band per thread. Each band walks its rows in
+   order. For a row it computes, branch-free and vectorised into small row buffers, the signed
+   slopes (ties are fixed up afterwards, rarely), the new velocity memory (written in place: a
+   cell reads only its own previous value), the amount ``q`` it emits and its hop ``(kx, ky)``.
+   Then it scatters the row: a hop that stays in the band, within ``L`` rows, lands on an open
+   cell inside the grid goes into a *ring* of ``W >= 2L + 1`` delta rows (in cache); anything
+   else takes the rare path (full landing rule of :func:`_land`, outlets, obstacles, wrapping).
+   Row ``r`` is final once row ``r + L`` has emitted: its delta is added to the heights then
+   (pipelining: the heights of a row are written while still in cache). The first and last row
+   of a band are read by the neighbouring bands as neighbours, so they are not written during
+   this phase; their deltas, and deposits into the ``L`` rows beyond either end of the band, go
+   to a per-band *halo* buffer. Deposits further away go, with an integer atomic add, to a
+   *spill* array that is touched only where such deposits land.
+3. *merge* (serial, a few rows): halos, spill rows and inlet deposits are added.
+
+Every deposit is an integer add, and integer addition is associative: the result does not
+depend on the order of the adds, on the number of bands or threads, or on the window ``L``.
 """
 
 from __future__ import annotations
@@ -21,7 +34,9 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from chuteflow.boundaries import (
     FREE_OUTFLOW, INFLOW_DEPTH, INFLOW_GRADIENT, INFLOW_HEIGHT, OUTFLOW_GRADIENT, PERIODIC,
@@ -44,10 +59,34 @@ _S31 = np.uint64(31)
 _S11 = np.uint64(11)
 _EIGHT = np.uint64(8)
 _ONE = np.uint64(1)
+_U2 = np.uint64(2)
+_U3 = np.uint64(3)
 TWO_M53 = 2.0 ** -53
 HOP_CAP = 1.0e12
 
 STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE_X, STREAM_NOISE_Y = 0, 1, 2, 3
+
+#: window choices (rows a hop may reach through the fast path) and their ring sizes
+_WINDOWS = (3, 7, 15, 31)
+
+
+@intrinsic
+def _atomic_add(typingctx, arr, idx, val):
+    """``arr[idx] += val`` as one atomic integer add (1-D int64 array, no bounds check)."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.int64):
+        return None
+    sig = types.void(arr, idx, val)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty, valty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        i = context.cast(builder, args[1], idxty, types.intp)
+        v = context.cast(builder, args[2], valty, types.int64)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i], wraparound=False)
+        builder.atomic_rmw("add", ptr, v, "monotonic")
+        return context.get_dummy_value()
+
+    return sig, codegen
 
 
 @njit(**_OPTS)
@@ -63,6 +102,13 @@ def rand_u64(seed, step, idx, stream):
     h = _mix(np.uint64(seed) ^ _K0)
     h = _mix(h ^ np.uint64(step))
     return _mix(h ^ (np.uint64(idx) * _EIGHT + np.uint64(stream)))
+
+
+@njit(**_OPTS)
+def _step_key(seed, step):
+    """The part of :func:`rand_u64` that depends only on (seed, step)."""
+    h = _mix(np.uint64(seed) ^ _K0)
+    return _mix(h ^ np.uint64(step))
 
 
 @njit(**_OPTS)
@@ -167,128 +213,313 @@ def _inflow_ghost(Z, B, i, ny, top, inflow_q):
 
 
 @njit(**_OPTS)
-def _emit_row(j, Z, B, solid, vx, vy, q, tgt, kxs, kys, step, fp, ip, diag):
+def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
+    """One cell by the full rule (edges, walls, obstacles): updates vx, vy; returns (q, kx, ky)."""
     ny, nx = Z.shape
+    if solid[j, i]:
+        vx[j, i] = 0.0
+        vy[j, i] = 0.0
+        return 0, 0, 0
     alpha, beta, keep, delta = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA]
     body, wallf = fp[F_BODY], fp[F_WALLF]
     rough, rough_rule, rounding, stall_reset = ip[I_ROUGH], ip[I_ROUGH_RULE], ip[I_ROUNDING], ip[I_STALL_RESET]
     left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
     inflow_q, outflow_q, seed = ip[I_INFLOW_Q], ip[I_OUTFLOW_Q], ip[I_SEED]
-    for i in range(nx):
-        idx = j * nx + i
-        if solid[j, i]:
-            q[j, i] = 0
-            tgt[j, i] = idx
-            vx[j, i] = 0.0
-            vy[j, i] = 0.0
-            if diag:
-                kxs[j, i] = 0
-                kys[j, i] = 0
-            continue
-        zc = Z[j, i]
-        # --- neighbours (ghost values at edges, the cell's own height for solid neighbours)
-        if i > 0:
-            zl = zc if solid[j, i - 1] else Z[j, i - 1]
-        elif left == PERIODIC:
-            zl = zc if solid[j, nx - 1] else Z[j, nx - 1]
-        elif left == STRESS_FREE and nx > 1:
-            zl = zc if solid[j, 1] else Z[j, 1]
+    idx = j * nx + i
+    zc = Z[j, i]
+    # --- neighbours (ghost values at edges, the cell's own height for solid neighbours)
+    if i > 0:
+        zl = zc if solid[j, i - 1] else Z[j, i - 1]
+    elif left == PERIODIC:
+        zl = zc if solid[j, nx - 1] else Z[j, nx - 1]
+    elif left == STRESS_FREE and nx > 1:
+        zl = zc if solid[j, 1] else Z[j, 1]
+    else:
+        zl = zc
+    if i < nx - 1:
+        zr = zc if solid[j, i + 1] else Z[j, i + 1]
+    elif right == PERIODIC:
+        zr = zc if solid[j, 0] else Z[j, 0]
+    elif right == STRESS_FREE and nx > 1:
+        zr = zc if solid[j, nx - 2] else Z[j, nx - 2]
+    else:
+        zr = zc
+    if j > 0:
+        zu = zc if solid[j - 1, i] else Z[j - 1, i]
+    elif top == PERIODIC:
+        zu = zc if solid[ny - 1, i] else Z[ny - 1, i]
+    elif top == STRESS_FREE and ny > 1:
+        zu = zc if solid[1, i] else Z[1, i]
+    elif top == INFLOW_GRADIENT or top == INFLOW_DEPTH or top == INFLOW_HEIGHT:
+        zu = _inflow_ghost(Z, B, i, ny, top, inflow_q)
+    else:
+        zu = zc
+    if j < ny - 1:
+        zd = zc if solid[j + 1, i] else Z[j + 1, i]
+    elif bottom == PERIODIC:
+        zd = zc if solid[0, i] else Z[0, i]
+    elif bottom == STRESS_FREE and ny > 1:
+        zd = zc if solid[ny - 2, i] else Z[ny - 2, i]
+    elif bottom == OUTFLOW_GRADIENT:
+        zd = zc - outflow_q
+    elif bottom == FREE_OUTFLOW:
+        drop = 0
+        if ny > 1 and not solid[ny - 2, i]:
+            drop = Z[ny - 2, i] - zc
+        if drop < 1:
+            drop = 1
+        zd = zc - drop
+    else:
+        zd = zc
+    # --- Eq. (1a), with the rough-bottom rule of section 2.4
+    if rough != 0 and rough_rule == 0:
+        sx = _choose(zl - zc, zr - zc, seed, step, idx, STREAM_TIE_X)
+    else:
+        sx = _choose(zc - zl, zc - zr, seed, step, idx, STREAM_TIE_X)
+        if rough != 0:
+            sx = -sx
+    # --- Eq. (1b) plus the body force of section 2.5
+    sy = _choose(zc - zu, zc - zd, seed, step, idx, STREAM_TIE_Y)
+    gx = sx * INV_SCALE
+    gy = sy * INV_SCALE + body
+    # --- diffusion (2.1)
+    if delta > 0.0:
+        gx = gx + delta * (2.0 * _uniform(seed, step, idx, STREAM_NOISE_X) - 1.0)
+        gy = gy + delta * (2.0 * _uniform(seed, step, idx, STREAM_NOISE_Y) - 1.0)
+    fric = (i == 0 and left == WALL_FRICTION) or (i == nx - 1 and right == WALL_FRICTION)
+    if fric and wallf > 0.0:
+        a = abs(gy) - wallf
+        if a < 0.0:
+            a = 0.0
+        gy = a if gy >= 0.0 else -a
+    # --- viscosity (Eq. 4)
+    wx = gx + keep * vx[j, i]
+    wy = gy + keep * vy[j, i]
+    if (i == 0 and left == NO_SLIP) or (i == nx - 1 and right == NO_SLIP):
+        wy = 0.0
+    # --- transfer (Eqs. 2-3)
+    kx = _hop(beta * wx, rounding)
+    ky = _hop(beta * wy, rounding)
+    mat = zc - B[j, i]
+    amount = 0
+    if (kx != 0 or ky != 0) and mat > 0:
+        a = alpha * (abs(wx) + abs(wy)) * SCALE
+        if a >= mat:
+            amount = mat
         else:
-            zl = zc
-        if i < nx - 1:
-            zr = zc if solid[j, i + 1] else Z[j, i + 1]
-        elif right == PERIODIC:
-            zr = zc if solid[j, 0] else Z[j, 0]
-        elif right == STRESS_FREE and nx > 1:
-            zr = zc if solid[j, nx - 2] else Z[j, nx - 2]
-        else:
-            zr = zc
-        if j > 0:
-            zu = zc if solid[j - 1, i] else Z[j - 1, i]
-        elif top == PERIODIC:
-            zu = zc if solid[ny - 1, i] else Z[ny - 1, i]
-        elif top == STRESS_FREE and ny > 1:
-            zu = zc if solid[1, i] else Z[1, i]
-        elif top == INFLOW_GRADIENT or top == INFLOW_DEPTH or top == INFLOW_HEIGHT:
-            zu = _inflow_ghost(Z, B, i, ny, top, inflow_q)
-        else:
-            zu = zc
-        if j < ny - 1:
-            zd = zc if solid[j + 1, i] else Z[j + 1, i]
-        elif bottom == PERIODIC:
-            zd = zc if solid[0, i] else Z[0, i]
-        elif bottom == STRESS_FREE and ny > 1:
-            zd = zc if solid[ny - 2, i] else Z[ny - 2, i]
-        elif bottom == OUTFLOW_GRADIENT:
-            zd = zc - outflow_q
-        elif bottom == FREE_OUTFLOW:
-            drop = 0
-            if ny > 1 and not solid[ny - 2, i]:
-                drop = Z[ny - 2, i] - zc
-            if drop < 1:
-                drop = 1
-            zd = zc - drop
-        else:
-            zd = zc
-        # --- Eq. (1a), with the rough-bottom rule of section 2.4
-        if rough != 0 and rough_rule == 0:
-            sx = _choose(zl - zc, zr - zc, seed, step, idx, STREAM_TIE_X)
-        else:
-            sx = _choose(zc - zl, zc - zr, seed, step, idx, STREAM_TIE_X)
-            if rough != 0:
-                sx = -sx
-        # --- Eq. (1b) plus the body force of section 2.5
-        sy = _choose(zc - zu, zc - zd, seed, step, idx, STREAM_TIE_Y)
-        gx = sx * INV_SCALE
-        gy = sy * INV_SCALE + body
-        # --- diffusion (2.1)
-        if delta > 0.0:
-            gx = gx + delta * (2.0 * _uniform(seed, step, idx, STREAM_NOISE_X) - 1.0)
-            gy = gy + delta * (2.0 * _uniform(seed, step, idx, STREAM_NOISE_Y) - 1.0)
-        wall = (i == 0 and (left == WALL_FRICTION or left == NO_SLIP)) or (
-            i == nx - 1 and (right == WALL_FRICTION or right == NO_SLIP))
-        if wall and wallf > 0.0 and ((i == 0 and left == WALL_FRICTION) or (i == nx - 1 and right == WALL_FRICTION)):
-            a = abs(gy) - wallf
-            if a < 0.0:
-                a = 0.0
-            gy = a if gy >= 0.0 else -a
-        # --- viscosity (Eq. 4)
-        wx = gx + keep * vx[j, i]
-        wy = gy + keep * vy[j, i]
-        if wall and ((i == 0 and left == NO_SLIP) or (i == nx - 1 and right == NO_SLIP)):
-            wy = 0.0
-        # --- transfer (Eqs. 2-3)
-        kx = _hop(beta * wx, rounding)
-        ky = _hop(beta * wy, rounding)
-        mat = zc - B[j, i]
-        amount = 0
-        if (kx != 0 or ky != 0) and mat > 0:
-            a = alpha * (abs(wx) + abs(wy)) * SCALE
-            if a >= mat:
-                amount = mat
-            else:
-                amount = int(a)
-        if amount == 0 and stall_reset != 0:
-            wx = 0.0
-            wy = 0.0
-        vx[j, i] = wx
-        vy[j, i] = wy
-        q[j, i] = amount
-        if amount > 0:
-            tgt[j, i] = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom)
-        else:
-            tgt[j, i] = idx
-        if diag:
-            kxs[j, i] = kx if amount > 0 else 0
-            kys[j, i] = ky if amount > 0 else 0
+            amount = int(a)
+    if amount == 0 and stall_reset != 0:
+        wx = 0.0
+        wy = 0.0
+    vx[j, i] = wx
+    vy[j, i] = wy
+    if amount > 0:
+        return amount, kx, ky
+    return 0, 0, 0
 
 
 @njit(**_OPTS)
-def _emit_inflow(Z, B, solid, vin, qin, tin, fp, ip):
+def _slopes(Zu, Zc, Zd, sxb, syb, s1, lo, hi):
+    """Signed drops of Eq. (1) for the interior cells [lo, hi) of a row, ties counted, not settled
+    (a tie is stored as ``-dm``, the coin's 0 side)."""
+    ties = 0
+    for i in range(lo, hi):
+        zc = Zc[i]
+        dm = s1 * (zc - Zc[i - 1])
+        dp = s1 * (zc - Zc[i + 1])
+        r = dp if dp > dm else -dm
+        sx = r if (dm > 0) | (dp > 0) else 0
+        um = zc - Zu[i]
+        ud = zc - Zd[i]
+        r2 = ud if ud > um else -um
+        sy = r2 if (um > 0) | (ud > 0) else 0
+        sxb[i] = sx
+        syb[i] = sy
+        ties += ((dm == dp) & (dp > 0)) | ((um == ud) & (ud > 0))
+    return ties
+
+
+@njit(**_OPTS)
+def _settle_ties(Zu, Zc, Zd, sxb, syb, s1, lo, hi, key, base):
+    for i in range(lo, hi):
+        zc = Zc[i]
+        dm = s1 * (zc - Zc[i - 1])
+        dp = s1 * (zc - Zc[i + 1])
+        if dm == dp and dp > 0:
+            c = np.uint64(base + i) * _EIGHT
+            sxb[i] = dp if (_mix(key ^ c) & _ONE) else -dm
+        um = zc - Zu[i]
+        ud = zc - Zd[i]
+        if um == ud and ud > 0:
+            c = np.uint64(base + i) * _EIGHT + _ONE
+            syb[i] = ud if (_mix(key ^ c) & _ONE) else -um
+
+
+@njit(**_OPTS)
+def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, s2, lo, hi, key, base,
+              alpha, beta, keep, delta, body, rounding, stall_reset):
+    """Eqs. (2)-(4) for the interior cells [lo, hi) of a row: velocity memory in place, amounts
+    and hops into the row buffers (a cell that moves nothing gets a zero hop)."""
+    noise = delta > 0.0
+    for i in range(lo, hi):
+        gx = (s2 * sxb[i]) * INV_SCALE
+        gy = syb[i] * INV_SCALE + body
+        if noise:
+            c = np.uint64(base + i) * _EIGHT
+            ux = float(_mix(key ^ (c + _U2)) >> _S11) * TWO_M53
+            uy = float(_mix(key ^ (c + _U3)) >> _S11) * TWO_M53
+            gx = gx + delta * (2.0 * ux - 1.0)
+            gy = gy + delta * (2.0 * uy - 1.0)
+        wx = gx + keep * vxr[i]
+        wy = gy + keep * vyr[i]
+        kx = _hop(beta * wx, rounding)
+        ky = _hop(beta * wy, rounding)
+        mat = Zc[i] - Bc[i]
+        a = alpha * (abs(wx) + abs(wy)) * SCALE
+        amt = mat if a >= mat else int(a)
+        move = ((kx != 0) | (ky != 0)) & (mat > 0) & (amt > 0)
+        amt = amt if move else 0
+        if stall_reset != 0 and not move:
+            wx = 0.0
+            wy = 0.0
+        vxr[i] = wx
+        vyr[i] = wy
+        qb[i] = amt
+        kxb[i] = kx if move else 0
+        kyb[i] = ky if move else 0
+
+
+@njit(**_OPTS)
+def _emit_row(j, Z, B, solid, vx, vy, rowsolid, qb, kxb, kyb, sxb, syb, step, key, fp, ip):
+    """Fill the row buffers q, kx, ky of row j and update its velocity memory."""
+    ny, nx = Z.shape
+    clean = (0 < j < ny - 1 and nx >= 3 and rowsolid[j - 1] == 0 and rowsolid[j] == 0
+             and rowsolid[j + 1] == 0)
+    if not clean:
+        for i in range(nx):
+            a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
+            qb[i] = a
+            kxb[i] = kx
+            kyb[i] = ky
+        return
+    rough, rough_rule = ip[I_ROUGH], ip[I_ROUGH_RULE]
+    s1 = -1 if (rough != 0 and rough_rule == 0) else 1
+    s2 = -1 if (rough != 0 and rough_rule != 0) else 1
+    Zu, Zc, Zd = Z[j - 1], Z[j], Z[j + 1]
+    base = j * nx
+    ties = _slopes(Zu, Zc, Zd, sxb, syb, s1, 1, nx - 1)
+    if ties > 0:
+        _settle_ties(Zu, Zc, Zd, sxb, syb, s1, 1, nx - 1, key, base)
+    _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, s2, 1, nx - 1, key, base,
+              fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA], fp[F_BODY], ip[I_ROUNDING],
+              ip[I_STALL_RESET])
+    for i in (0, nx - 1):
+        a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
+        qb[i] = a
+        kxb[i] = kx
+        kyb[i] = ky
+
+
+@njit(**_OPTS)
+def _deposit_far(t, j, a, Z, ring, H, S, touched, j0, j1, L, M):
+    """Route a deposit of ``a`` onto flat cell ``t`` from row ``j`` of band [j0, j1)."""
+    nx = Z.shape[1]
+    ty = t // nx
+    tx = t - ty * nx
+    if j0 <= ty < j1 and -L <= ty - j <= L:
+        ring[ty & M, tx] += a
+        return 0
+    if j0 - L <= ty < j0:
+        H[ty - (j0 - L), tx] += a
+        return 0
+    if j1 <= ty < j1 + L:
+        H[L + 1 + ty - (j1 - 1), tx] += a
+        return 0
+    _atomic_add(S, t, a)
+    touched[ty] = 1
+    return 1
+
+
+@njit(**_OPTS)
+def _finish_row(r, Z, ring, H, j0, j1, L, M):
+    slot = ring[r & M]
+    if r == j0:
+        h = H[L]
+        for i in range(slot.shape[0]):
+            h[i] += slot[i]
+            slot[i] = 0
+    elif r == j1 - 1:
+        h = H[L + 1]
+        for i in range(slot.shape[0]):
+            h[i] += slot[i]
+            slot[i] = 0
+    else:
+        z = Z[r]
+        for i in range(slot.shape[0]):
+            z[i] += slot[i]
+            slot[i] = 0
+
+
+@njit(**_OPTS)
+def _band(j0, j1, Z, B, solid, vx, vy, rowsolid, ring, H, S, touched, qb, kxb, kyb, sxb, syb,
+          L, step, key, fp, ip, want, dq, dkx, dky):
+    """One step of the rows [j0, j1); returns (outflow, number of spilled deposits)."""
+    ny, nx = Z.shape
+    M = ring.shape[0] - 1
+    left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
+    out = 0
+    far = 0
+    for j in range(j0, j1):
+        _emit_row(j, Z, B, solid, vx, vy, rowsolid, qb, kxb, kyb, sxb, syb, step, key, fp, ip)
+        if want:
+            for i in range(nx):
+                dq[j, i] = qb[i]
+                dkx[j, i] = kxb[i]
+                dky[j, i] = kyb[i]
+        # the window rows [j - L, j + L] of this band: any solid cell among them?
+        lo = j - L if j - L > j0 else j0
+        hi = j + L + 1 if j + L + 1 < j1 else j1
+        wsolid = False
+        for r in range(lo, hi):
+            if rowsolid[r] != 0:
+                wsolid = True
+        own = ring[j & M]
+        for i in range(nx):
+            own[i] -= qb[i]
+        for i in range(nx):
+            a = qb[i]
+            ky = kyb[i]
+            kx = kxb[i]
+            ty = j + ky
+            tx = i + kx
+            ok = (ty >= lo) & (ty < hi) & (tx >= 0) & (tx < nx)
+            if ok and wsolid:
+                ok = not solid[ty, tx]
+            if ok:
+                ring[ty & M, tx] += a
+            elif a != 0:
+                t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom)
+                if t < 0:
+                    out += a
+                else:
+                    far += _deposit_far(t, j, a, Z, ring, H, S, touched, j0, j1, L, M)
+        r = j - L
+        if r >= j0:
+            _finish_row(r, Z, ring, H, j0, j1, L, M)
+    r0 = j1 - L if j1 - L > j0 else j0
+    for r in range(r0, j1):
+        _finish_row(r, Z, ring, H, j0, j1, L, M)
+    return out, far
+
+
+@njit(**_OPTS)
+def _inlet(Z, B, solid, vin, fp, ip, qin, tin):
+    """The inlet ghost row: emits from the heights at the start of the step (targets recorded)."""
     ny, nx = Z.shape
     top = ip[I_TOP]
+    total = 0
     if not (top == INFLOW_GRADIENT or top == INFLOW_DEPTH or top == INFLOW_HEIGHT):
-        return
+        return 0
     alpha, beta, keep, body = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_BODY]
     rounding = ip[I_ROUNDING]
     for i in range(nx):
@@ -304,96 +535,182 @@ def _emit_inflow(Z, B, solid, vin, qin, tin, fp, ip):
         k = _hop(beta * w, rounding)
         if k < 1:
             continue
-        qin[i] = int(alpha * abs(w) * SCALE)
+        a = int(alpha * abs(w) * SCALE)
+        qin[i] = a
+        total += a
         # the ghost sits at row -1: a hop of k lands on row k - 1
         t = _map(k - 1, ny, top, ip[I_BOTTOM])
         if t < 0:
-            tin[i] = -1
             continue
         while t > 0 and solid[t, i]:
             t -= 1
         tin[i] = t * nx + i
-
-
-@njit(parallel=True, **_OPTS)
-def _emit(Z, B, solid, vx, vy, q, tgt, kxs, kys, step, fp, ip, diag):
-    for j in prange(Z.shape[0]):
-        _emit_row(j, Z, B, solid, vx, vy, q, tgt, kxs, kys, step, fp, ip, diag)
+    return total
 
 
 @njit(**_OPTS)
-def _deposit(Z, q, tgt, qin, tin):
+def _merge(Z, bands, H, S, touched, qin, tin, L):
+    """Add the halos, the spilled rows and the inlet deposits; returns the inlet's outflow."""
     ny, nx = Z.shape
+    nb = bands.shape[0] - 1
+    for b in range(nb):
+        j0, j1 = bands[b], bands[b + 1]
+        Hb = H[b]
+        for k in range(L + 1):
+            t = j0 - L + k
+            h = Hb[k]
+            if t >= 0:
+                z = Z[t]
+                for i in range(nx):
+                    z[i] += h[i]
+                    h[i] = 0
+        for k in range(L + 1):
+            t = j1 - 1 + k
+            h = Hb[L + 1 + k]
+            if t < ny:
+                z = Z[t]
+                for i in range(nx):
+                    z[i] += h[i]
+                    h[i] = 0
     zf = Z.reshape(-1)
-    qf = q.reshape(-1)
-    tf = tgt.reshape(-1)
+    for t in range(ny):
+        if touched[t] != 0:
+            touched[t] = 0
+            for i in range(t * nx, (t + 1) * nx):
+                zf[i] += S[i]
+                S[i] = 0
     out = 0
-    inflow = 0
-    for c in range(ny * nx):
-        a = qf[c]
-        if a == 0:
-            continue
-        zf[c] -= a
-        t = tf[c]
-        if t >= 0:
-            zf[t] += a
-        else:
-            out += a
     for i in range(qin.shape[0]):
         a = qin[i]
         if a == 0:
             continue
-        inflow += a
-        t = tin[i]
-        if t >= 0:
-            zf[t] += a
+        if tin[i] >= 0:
+            zf[tin[i]] += a
         else:
             out += a
+        qin[i] = 0
+    return out
+
+
+@njit(parallel=True, **_OPTS)
+def _run_parallel(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, rowsolid, ring, H,
+                  S, touched, qb, kxb, kyb, sxb, syb, qin, tin, want, dq, dkx, dky, stats):
+    nb = bands.shape[0] - 1
+    outb = np.zeros(nb, dtype=np.int64)
+    farb = np.zeros(nb, dtype=np.int64)
+    inflow = 0
+    out = 0
+    far = 0
+    seed = ip[I_SEED]
+    for s in range(nsteps):
+        step = step0 + s
+        key = _step_key(seed, step)
+        last = want and s == nsteps - 1
+        inflow += _inlet(Z, B, solid, vin, fp, ip, qin, tin)
+        for b in prange(nb):
+            o, f = _band(bands[b], bands[b + 1], Z, B, solid, vx, vy, rowsolid, ring[b], H[b], S,
+                         touched, qb[b], kxb[b], kyb[b], sxb[b], syb[b], L, step, key, fp, ip,
+                         last, dq, dkx, dky)
+            outb[b] = o
+            farb[b] = f
+        out += _merge(Z, bands, H, S, touched, qin, tin, L)
+        for b in range(nb):
+            out += outb[b]
+            far += farb[b]
+    stats[0] = far
     return inflow, out
 
 
 @njit(**_OPTS)
-def _advance_serial(Z, B, solid, vx, vy, vin, q, tgt, kxs, kys, qin, tin, step0, nsteps, fp, ip, diag):
+def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, rowsolid, ring, H,
+                S, touched, qb, kxb, kyb, sxb, syb, qin, tin, want, dq, dkx, dky, stats):
+    nb = bands.shape[0] - 1
     inflow = 0
     out = 0
+    far = 0
+    seed = ip[I_SEED]
     for s in range(nsteps):
-        _emit_inflow(Z, B, solid, vin, qin, tin, fp, ip)
-        for j in range(Z.shape[0]):
-            _emit_row(j, Z, B, solid, vx, vy, q, tgt, kxs, kys, step0 + s, fp, ip, diag and s == nsteps - 1)
-        a, b = _deposit(Z, q, tgt, qin, tin)
-        inflow += a
-        out += b
+        step = step0 + s
+        key = _step_key(seed, step)
+        last = want and s == nsteps - 1
+        inflow += _inlet(Z, B, solid, vin, fp, ip, qin, tin)
+        for b in range(nb):
+            o, f = _band(bands[b], bands[b + 1], Z, B, solid, vx, vy, rowsolid, ring[b], H[b], S,
+                         touched, qb[b], kxb[b], kyb[b], sxb[b], syb[b], L, step, key, fp, ip,
+                         last, dq, dkx, dky)
+            out += o
+            far += f
+        out += _merge(Z, bands, H, S, touched, qin, tin, L)
+    stats[0] = far
     return inflow, out
 
 
-def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, diag=None):
+# the window used for a grid shape, adapted between calls from how many deposits spilled
+_window_for: dict = {}
+
+
+def _bands(ny: int, nb: int, L: int) -> np.ndarray:
+    """Row bands: at most ``nb``, each at least 2L + 2 rows where the grid allows it."""
+    nb = max(1, min(nb, ny // (2 * L + 2)))
+    return np.linspace(0, ny, nb + 1).round().astype(np.int64)
+
+
+def held_bytes(ny: int, nx: int, nbands: int, window: int = _WINDOWS[0]) -> int:
+    """Bytes the kernel allocates for one call beyond the state (the spill array is virtual
+    memory: only the rows that spilled deposits land on become resident)."""
+    W = 1 << int(2 * window + 1 - 1).bit_length()
+    per_band = (W + 2 * window + 2 + 5) * nx * 8
+    return nbands * per_band + ny + 2 * nx * 8 + 2 * ny * 8
+
+
+def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, diag=None,
+            window=None, bands=None):
     """Advance the state arrays in place by ``nsteps`` steps; returns (inflow, outflow).
 
     ``diag`` may be a dict that receives ``moved``, ``hop_x`` and ``hop_y`` of the last step.
+    ``window`` (rows a hop may span in the fast path) and ``bands`` (number of row bands) tune
+    the speed only: the result is bit-identical for every choice.
     """
-    ny, nx = Z.shape
-    q = np.empty((ny, nx), dtype=np.int64)
-    tgt = np.empty((ny, nx), dtype=np.int64)
-    want = diag is not None
-    kxs = np.zeros((ny, nx) if want else (1, 1), dtype=np.int32)
-    kys = np.zeros((ny, nx) if want else (1, 1), dtype=np.int32)
-    qin = np.zeros(nx, dtype=np.int64)
-    tin = np.full(nx, -1, dtype=np.int64)
     if nsteps <= 0:
         return 0, 0
-    if not parallel:
-        inflow, out = _advance_serial(Z, B, solid, vx, vy, vin, q, tgt, kxs, kys, qin, tin,
-                                      step0, nsteps, fp, ip, want)
-    else:
-        inflow = out = 0
-        for s in range(nsteps):
-            _emit_inflow(Z, B, solid, vin, qin, tin, fp, ip)
-            _emit(Z, B, solid, vx, vy, q, tgt, kxs, kys, step0 + s, fp, ip, want and s == nsteps - 1)
-            a, b = _deposit(Z, q, tgt, qin, tin)
-            inflow += int(a)
-            out += int(b)
+    import numba
+
+    ny, nx = Z.shape
+    want = diag is not None
+    shape = (ny, nx)
+    L = int(window) if window is not None else _window_for.get(shape, _WINDOWS[0])
+    L = max(1, L)
+    W = 1 << (2 * L).bit_length()  # smallest power of two >= 2L + 1
+    nthreads = numba.get_num_threads() if parallel else 1
+    nb = int(bands) if bands is not None else nthreads
+    band_edges = _bands(ny, nb, L)
+    nb = band_edges.shape[0] - 1
+    rowsolid = solid.any(axis=1).astype(np.uint8)
+    ring = np.zeros((nb, W, nx), dtype=np.int64)
+    H = np.zeros((nb, 2 * L + 2, nx), dtype=np.int64)
+    S = np.zeros(ny * nx, dtype=np.int64)  # calloc: pages become resident only where touched
+    touched = np.zeros(ny, dtype=np.uint8)
+    qb = np.zeros((nb, nx), dtype=np.int64)
+    kxb = np.zeros((nb, nx), dtype=np.int64)
+    kyb = np.zeros((nb, nx), dtype=np.int64)
+    sxb = np.zeros((nb, nx), dtype=np.int64)
+    syb = np.zeros((nb, nx), dtype=np.int64)
+    qin = np.zeros(nx, dtype=np.int64)
+    tin = np.full(nx, -1, dtype=np.int64)
+    dq = np.zeros(shape if want else (1, 1), dtype=np.int64)
+    dkx = np.zeros(shape if want else (1, 1), dtype=np.int32)
+    dky = np.zeros(shape if want else (1, 1), dtype=np.int32)
+    stats = np.zeros(4, dtype=np.int64)
+    run = _run_parallel if (parallel and nb > 1) else _run_serial
+    inflow, out = run(Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip, L, band_edges,
+                      rowsolid, ring, H, S, touched, qb, kxb, kyb, sxb, syb, qin, tin, want, dq,
+                      dkx, dky, stats)
+    if window is None:
+        # widen the window when many deposits spilled past it (more than 1 in 200 cell-updates)
+        if stats[0] * 200 > ny * nx * nsteps and L < _WINDOWS[-1] and ny > 4 * L + 4:
+            _window_for[shape] = next(w for w in _WINDOWS if w > L)
     if want:
-        diag["moved"] = q.copy()
-        diag["hop_x"] = kxs
-        diag["hop_y"] = kys
+        diag["moved"] = dq
+        diag["hop_x"] = dkx
+        diag["hop_y"] = dky
     return int(inflow), int(out)

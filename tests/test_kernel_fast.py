@@ -1,0 +1,165 @@
+"""The fast compiled kernel against the plain-Python reference: bit-identical on random small
+states, random parameters and every boundary combination; identical for any number of threads,
+row bands and window; exact volume budget. Small grids and few steps (the reference is slow)."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from chuteflow.config import load_config
+from chuteflow.kernels.compiled import advance
+from chuteflow.kernels.fixedpoint import SCALE
+from chuteflow.model import Model
+from chuteflow.state import State
+
+X_PAIRS = [("periodic", "periodic")] + [(a, b) for a in ("no_flux", "stress_free", "wall_friction", "no_slip")
+                                        for b in ("no_flux", "stress_free", "wall_friction", "no_slip")]
+Y_PAIRS = [("periodic", "periodic")] + [(a, b) for a in ("no_flux", "stress_free", "inflow_gradient", "inflow_depth",
+                                                         "inflow_height")
+                                        for b in ("no_flux", "stress_free", "outflow_gradient", "free_outflow")]
+
+SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+
+
+@st.composite
+def cases(draw):
+    nx = draw(st.integers(1, 11))
+    ny = draw(st.integers(1, 13))
+    left, right = draw(st.sampled_from(X_PAIRS))
+    top, bottom = draw(st.sampled_from(Y_PAIRS))
+    f = lambda lo, hi: round(draw(st.floats(lo, hi, allow_nan=False)), 4)  # noqa: E731
+    ov = [
+        f"grid.nx={nx}", f"grid.ny={ny}",
+        f"boundary.left={left}", f"boundary.right={right}", f"boundary.top={top}", f"boundary.bottom={bottom}",
+        f"boundary.inflow_gradient={f(0, 5)}", f"boundary.inflow_depth={f(0, 20)}",
+        f"boundary.inflow_height={f(-5, 20)}", f"boundary.outflow_gradient={f(0, 5)}",
+        f"rules.alpha={draw(st.sampled_from([0.04, 0.3, 1.0, f(0, 1)]))}",
+        f"rules.beta={draw(st.sampled_from([0.07, 0.5, 2.0, f(0.01, 3)]))}",
+        f"rules.nu={draw(st.sampled_from([1.0, 0.2, f(0, 1)]))}",
+        f"rules.delta={draw(st.sampled_from([0.0, 0.0, 1.0, f(0, 3)]))}",
+        f"rules.g0={draw(st.sampled_from([0.0, 1.0, f(-2, 6)]))}",
+        f"rules.rough_bottom={draw(st.booleans())}",
+        f"rules.rough_rule={draw(st.sampled_from(['mirror', 'reverse']))}",
+        f"rules.rounding={draw(st.sampled_from(['trunc', 'round']))}",
+        f"rules.stalled_memory={draw(st.sampled_from(['keep', 'reset']))}",
+        f"rules.wall_friction={draw(st.sampled_from([0.0, f(0, 3)]))}",
+        f"rules.base_slope={draw(st.sampled_from([0.0, f(-1, 2)]))}",
+        f"run.seed={draw(st.integers(0, 2**40))}",
+    ]
+    cfg = load_config(None, overrides=ov)
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    base = Model(cfg).state.base
+    solid = rng.random((ny, nx)) < draw(st.sampled_from([0.0, 0.0, 0.15, 0.4]))
+    if solid.all():
+        solid[0, 0] = False
+    # coarse heights make exact ties (local maxima, equal drops) common
+    quantum = draw(st.sampled_from([SCALE, SCALE / 8, 1.0, 37.0]))
+    depth = np.rint(rng.random((ny, nx)) * draw(st.sampled_from([1.0, 5.0, 30.0])) * SCALE / quantum) * quantum
+    height = np.where(solid, base, base + depth.astype(np.int64))
+    vscale = draw(st.sampled_from([0.0, 1.0, 10.0]))
+    vx = np.where(solid, 0.0, rng.normal(0, 1, (ny, nx)) * vscale)
+    vy = np.where(solid, 0.0, rng.normal(0, 1, (ny, nx)) * vscale)
+    state = State(height.astype(np.int64), base.copy(), solid, vx, vy, rng.normal(0, 1, nx) * vscale)
+    return cfg, state, draw(st.integers(1, 4))
+
+
+def _run_compiled(cfg, state, steps, threads=None, **kw):
+    m = Model(cfg, state=state.copy())
+    s = m.state
+    fp, ip = m._packed
+    old = numba.get_num_threads()
+    if threads is not None:
+        numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
+    try:
+        diag = {}
+        inflow, out = advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, s.step, steps, fp, ip,
+                              diag=diag, **kw)
+    finally:
+        numba.set_num_threads(old)
+    s.inflow += inflow
+    s.outflow += out
+    s.step += steps
+    return s, diag
+
+
+def _run_reference(cfg, state, steps):
+    m = Model(cfg, state=state.copy(), kernel="reference")
+    diag = {}
+    m.step(steps, diagnostics=diag)
+    return m.state, diag
+
+
+def _same_diag(a, b):
+    return all(np.array_equal(np.asarray(a[k]), np.asarray(b[k])) for k in ("moved", "hop_x", "hop_y"))
+
+
+@SETTINGS
+@given(cases())
+def test_compiled_matches_reference(case):
+    cfg, state, steps = case
+    ref, rdiag = _run_reference(cfg, state, steps)
+    got, gdiag = _run_compiled(cfg, state, steps)
+    assert got.equals(ref)
+    assert _same_diag(gdiag, rdiag)
+    assert got.budget().error == 0
+
+
+@SETTINGS
+@given(cases(), st.integers(1, 5), st.integers(1, 9))
+def test_bands_and_window_do_not_change_results(case, bands, window):
+    """Many thin bands and narrow windows force the halo and spill paths."""
+    cfg, state, steps = case
+    ref, rdiag = _run_compiled(cfg, state, steps, parallel=False)
+    got, gdiag = _run_compiled(cfg, state, steps, threads=2, bands=bands, window=window)
+    assert got.equals(ref)
+    assert _same_diag(gdiag, rdiag)
+    assert got.budget().error == 0
+
+
+def _chute(extra=(), n=48):
+    ov = [f"grid.nx={n}", f"grid.ny={n + 8}", "initial.kind=fourier", "rules.beta=0.5", "rules.nu=0.3", "rules.g0=2",
+          "rules.delta=1.0", *extra]
+    cfg = load_config(None, overrides=ov)
+    return cfg, Model(cfg).state
+
+
+RULE_SETS = {
+    "plain": [],
+    "rough": ["rules.rough_bottom=true"],
+    "walls_obstacle_inflow": ["boundary.left=wall_friction", "boundary.right=no_slip", "boundary.top=inflow_depth",
+                              "boundary.bottom=free_outflow", "rules.wall_friction=0.3", "obstacle.kind=wedge",
+                              "obstacle.length=12", "obstacle.width=10"],
+    "stress_free_outflow": ["boundary.left=stress_free", "boundary.right=stress_free", "boundary.top=stress_free",
+                            "boundary.bottom=outflow_gradient", "rules.rounding=round", "obstacle.kind=pyramid",
+                            "obstacle.length=8", "obstacle.width=8"],
+    "fast_long_hops": ["rules.nu=0.02", "rules.g0=6", "rules.beta=2.0"],
+}
+
+
+@pytest.mark.parametrize("name", sorted(RULE_SETS))
+def test_threads_bands_restart_identical(name):
+    """1 thread, 2 threads, several band/window layouts and a restart half-way: all bit-identical."""
+    cfg, state = _chute(RULE_SETS[name])
+    one, d1 = _run_compiled(cfg, state, 30, threads=1)
+    two, d2 = _run_compiled(cfg, state, 30, threads=2)
+    assert two.equals(one) and _same_diag(d1, d2)
+    for kw in ({"bands": 7, "window": 1}, {"bands": 3, "window": 15}, {"parallel": False}):
+        other, d3 = _run_compiled(cfg, state, 30, threads=2, **kw)
+        assert other.equals(one) and _same_diag(d1, d3)
+    half, _ = _run_compiled(cfg, state, 13, threads=2)
+    rest, d4 = _run_compiled(cfg, half, 17, threads=1)
+    assert rest.equals(one) and _same_diag(d1, d4)
+    assert one.budget().error == 0
+    assert not np.array_equal(one.height, state.height)  # something moved
+
+
+@pytest.mark.parametrize("name", sorted(RULE_SETS))
+def test_chute_matches_reference(name):
+    cfg, state = _chute(RULE_SETS[name], n=20)
+    ref, rdiag = _run_reference(cfg, state, 6)
+    got, gdiag = _run_compiled(cfg, state, 6, threads=2, bands=3)
+    assert got.equals(ref) and _same_diag(gdiag, rdiag)
