@@ -12,6 +12,7 @@ from typing import Any
 
 import numpy as np
 
+from ._common import to_jsonable
 from .bumps import bump_velocity, spacetime_diagram
 from .chevrons import chevron_near_wall, chevron_track
 from .lattice import lattice_vectors
@@ -114,7 +115,6 @@ def analyze_dataset(ds, what=None, *, time=-1, last=None, options=None) -> dict[
             except ValueError as exc:
                 res["growth"] = None
                 res["growth_error"] = str(exc)
-            from ._common import to_jsonable
             out[name] = to_jsonable(res)
         elif name == "bumps":
             st = spacetime_diagram(depth_series, solid=sol)
