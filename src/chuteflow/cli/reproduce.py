@@ -1,0 +1,57 @@
+"""``chuteflow reproduce``: run the paper's case studies and write the report folder."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from chuteflow.cli.main import SetOpt, app
+from chuteflow.errors import ChuteflowError, OutputError
+
+
+@app.command()
+def reproduce(
+    figures: Optional[List[str]] = typer.Argument(None, help="figures to reproduce (2 3 4 5 6 7 8; default: all)"),
+    out: Path = typer.Option(Path("report"), "--out", "-o", help="report folder"),
+    sets: Optional[List[str]] = SetOpt,
+    fast: bool = typer.Option(False, "--fast", help="small, CI-sized versions of each case"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="write into a non-empty report folder"),
+):
+    """Reproduce the paper's case studies; write report.md, report.html and results.json.
+
+    Example: chuteflow reproduce 4 5 --out report --set rules.rough_bottom=false
+    """
+    from chuteflow.config import apply_overrides, load_config
+    from chuteflow.reproduction.base import cases, run_cases
+    from chuteflow.reproduction.report import write_report
+
+    known = cases()
+    chosen = [f.removeprefix("fig").removeprefix("Fig.") for f in (figures or [])]
+    for f in chosen:
+        if f not in known:
+            raise ChuteflowError(f"no case study for figure '{f}'; available: {', '.join(known) or 'none'}")
+    overrides = list(sets or [])
+    load_config(None, overrides=overrides)  # reject bad keys/values before anything runs
+    out = Path(out)
+    if out.exists() and not out.is_dir():
+        raise OutputError(f"report folder '{out}' exists and is not a directory")
+    if out.exists() and any(out.iterdir()) and not overwrite:
+        raise OutputError(f"report folder '{out}' is not empty; choose another --out or pass --overwrite")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"report folder '{out}' cannot be created: {exc.strerror}") from None
+    t0 = time.perf_counter()
+    results = run_cases(chosen or None, out, fast=fast, overrides=overrides)
+    elapsed = time.perf_counter() - t0
+    command = "chuteflow " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "chuteflow reproduce"
+    paths = write_report(results, out, command=command, elapsed_s=elapsed, fast=fast)
+    n = sum(len(r.claims) for r in results)
+    held = sum(c.holds for r in results for c in r.claims)
+    typer.echo(f"{held} of {n} claims hold; {elapsed:.1f} s")
+    typer.echo(str(paths["report.md"]))

@@ -1,0 +1,108 @@
+"""The reproduction report: ``report.md``, ``report.html`` and ``results.json`` in one folder."""
+
+from __future__ import annotations
+
+import html
+import json
+import os
+import platform
+import tempfile
+import time
+from pathlib import Path
+
+from chuteflow.reproduction.base import CaseResult
+
+
+def _atomic_write(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            f.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def _fmt(v) -> str:
+    if isinstance(v, float):
+        return f"{v:.4g}"
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(_fmt(x) for x in v) + "]"
+    if isinstance(v, dict):
+        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+    return str(v)
+
+
+def _json_safe(v):
+    import numpy as np
+
+    if isinstance(v, (np.generic,)):
+        return v.item()
+    if isinstance(v, np.ndarray):
+        return v.tolist()
+    if isinstance(v, dict):
+        return {str(k): _json_safe(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_json_safe(x) for x in v]
+    if isinstance(v, float) and v != v:
+        return None
+    return v
+
+
+def write_report(results: list[CaseResult], out: Path, *, command: str, elapsed_s: float, fast: bool) -> dict[str, Path]:
+    from chuteflow import __version__
+
+    out = Path(out)
+    claims = [c.to_dict() for r in results for c in r.claims]
+    held = sum(1 for c in claims if c["holds"])
+    header = (f"chuteflow {__version__} on {platform.node() or 'this machine'} "
+              f"({os.cpu_count()} cores), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
+    md = [f"# chuteflow reproduction of the paper's case studies", "",
+          f"{header}. Command: `{command}`. Total time {elapsed_s:.1f} s"
+          + (" (fast, CI-sized runs)." if fast else "."), "",
+          f"**{held} of {len(claims)} claims hold.** Each `holds` is computed from the measured value; "
+          "see `docs/reproduction.md` for calibration choices and differences from the paper.", ""]
+    md += ["| figure | claim | paper | measured | holds |", "|---|---|---|---|---|"]
+    for c in claims:
+        md.append(f"| {c['figure']} | {c['claim']} | {c['paper']} | {_fmt(c['measured'])} | {'yes' if c['holds'] else '**no**'} |")
+    md.append("")
+    for r in results:
+        md += [f"## Fig. {r.figure}: {r.title}", "", f"Run time {r.elapsed_s:.1f} s.", ""]
+        if r.notes:
+            md += [r.notes, ""]
+        for c in r.claims:
+            md.append(f"- {'holds' if c.holds else 'does NOT hold'}: {c.claim} (paper: {c.paper}; measured: {_fmt(c.measured)})"
+                      + (f" -- {c.detail}" if c.detail else ""))
+        md.append("")
+        for caption, img in r.images.items():
+            rel = os.path.relpath(Path(img), out)
+            md += [f"![{caption}]({rel})", f"*{caption}*", ""]
+    body = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>chuteflow reproduction</title>",
+            "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
+            "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:4px 8px;vertical-align:top}"
+            ".no{color:#b00;font-weight:bold}.yes{color:#070}img{max-width:100%;border:1px solid #eee}</style></head><body>",
+            "<h1>chuteflow reproduction of the paper's case studies</h1>",
+            f"<p>{html.escape(header)}. Command: <code>{html.escape(command)}</code>. Total time {elapsed_s:.1f} s"
+            + (" (fast, CI-sized runs)" if fast else "") + ".</p>",
+            f"<p><b>{held} of {len(claims)} claims hold.</b></p>",
+            "<table><tr><th>figure</th><th>claim</th><th>paper</th><th>measured</th><th>holds</th></tr>"]
+    for c in claims:
+        cls = "yes" if c["holds"] else "no"
+        body.append(f"<tr><td>{html.escape(c['figure'])}</td><td>{html.escape(c['claim'])}</td><td>{html.escape(str(c['paper']))}</td>"
+                    f"<td>{html.escape(_fmt(c['measured']))}</td><td class='{cls}'>{cls}</td></tr>")
+    body.append("</table>")
+    for r in results:
+        body.append(f"<h2>Fig. {html.escape(r.figure)}: {html.escape(r.title)}</h2><p>Run time {r.elapsed_s:.1f} s.</p>")
+        if r.notes:
+            body.append(f"<p>{html.escape(r.notes)}</p>")
+        for caption, img in r.images.items():
+            rel = os.path.relpath(Path(img), out)
+            body.append(f"<figure><img src='{html.escape(rel)}' alt='{html.escape(caption)}'><figcaption>{html.escape(caption)}</figcaption></figure>")
+    body.append("</body></html>")
+    paths = {"report.md": out / "report.md", "report.html": out / "report.html", "results.json": out / "results.json"}
+    _atomic_write(paths["results.json"], json.dumps(_json_safe(claims), indent=2) + "\n")
+    _atomic_write(paths["report.md"], "\n".join(md) + "\n")
+    _atomic_write(paths["report.html"], "\n".join(body) + "\n")
+    return paths
