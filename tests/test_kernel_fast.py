@@ -163,3 +163,23 @@ def test_chute_matches_reference(name):
     ref, rdiag = _run_reference(cfg, state, 6)
     got, gdiag = _run_compiled(cfg, state, 6, threads=2, bands=3)
     assert got.equals(ref) and _same_diag(gdiag, rdiag)
+
+
+@SETTINGS
+@given(cases())
+def test_numpy_step_matches_reference(case):
+    """The benchmark's vectorised NumPy step implements the same rules (bit-identical here)."""
+    from chuteflow.kernels.numpy_step import numpy_advance
+
+    cfg, state, steps = case
+    ref, _ = _run_reference(cfg, state, steps)
+    m = Model(cfg, state=state.copy())
+    s = m.state
+    Z, vx, vy, vin, inflow, outflow = numpy_advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0,
+                                                    steps, m.params)
+    assert np.array_equal(Z, ref.height)
+    assert np.array_equal(vx.view(np.int64), ref.vx.view(np.int64))
+    assert np.array_equal(vy.view(np.int64), ref.vy.view(np.int64))
+    assert np.array_equal(vin.view(np.int64), ref.inflow_memory.view(np.int64))
+    assert (inflow, outflow) == (ref.inflow, ref.outflow)
+    assert int((Z - s.base)[~s.solid].sum()) + outflow - inflow == state.volume()

@@ -1,0 +1,264 @@
+"""One step of the model as whole-array NumPy code, the way a user would vectorise it.
+
+This is the yardstick of the benchmark suite (``benchmarks/bench_step.py``): the step written
+with padded neighbour arrays, ``np.where`` and a scatter by ``np.bincount``. It implements the
+same rules as :mod:`chuteflow.kernels.reference` (same random source, same landing rule, every
+boundary kind) and agrees with it bit for bit as long as the deposits summed into one cell stay
+below 2**53 fixed-point units (``bincount`` adds in float64, exact for such integers) and
+materials stay below 2**53 units. It is not used by the model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from chuteflow.boundaries import (
+    FREE_OUTFLOW, INFLOW_DEPTH, INFLOW_GRADIENT, INFLOW_HEIGHT, NO_SLIP, OUTFLOW_GRADIENT, PERIODIC,
+    STRESS_FREE, WALL_FRICTION,
+)
+from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
+from chuteflow.kernels.params import StepParams
+
+_INFLOWS = (INFLOW_GRADIENT, INFLOW_DEPTH, INFLOW_HEIGHT)
+_U = np.uint64
+
+
+def _mix(z):
+    z = (z ^ (z >> _U(30))) * _U(0xBF58476D1CE4E5B9)
+    z = (z ^ (z >> _U(27))) * _U(0x94D049BB133111EB)
+    return z ^ (z >> _U(31))
+
+
+def _step_key(seed: int, step: int):
+    with np.errstate(over="ignore"):
+        h = _mix(np.array([seed], dtype=np.uint64) ^ _U(0x9E3779B97F4A7C15))
+        return _mix(h ^ _U(step))[0]
+
+
+def _random(key, cells, stream: int):
+    return _mix(key ^ (cells * _U(8) + _U(stream)))
+
+
+def _choose(dm, dp, coin):
+    """Signed drop of Eq. (1): the larger positive drop, ties by ``coin`` (an array of 0/1)."""
+    s = np.where(dp > dm, dp, -dm)
+    s = np.where((dm == dp) & (dp > 0) & (coin == 1), dp, s)
+    return np.where((dm <= 0) & (dp <= 0), 0, s)
+
+
+def _hop(x, rounding: int):
+    x = np.clip(x, -1.0e12, 1.0e12)
+    if rounding == 0:
+        return x.astype(np.int64)
+    a = np.floor(np.abs(x) + 0.5).astype(np.int64)
+    return np.where(x >= 0.0, a, -a)
+
+
+def _map(t, n: int, lo: int, hi: int):
+    """Indices mapped into [0, n) by the edge rules; -1 where they leave through an outlet."""
+    t = np.array(t, dtype=np.int64, copy=True)
+    outlet = hi in (OUTFLOW_GRADIENT, FREE_OUTFLOW)
+    for _ in range(8):
+        low, high = t < 0, t >= n
+        if not (low.any() or high.any()):
+            break
+        if lo == PERIODIC:
+            return t % n
+        if lo == STRESS_FREE and hi == STRESS_FREE and n > 1:
+            p = 2 * (n - 1)
+            t = t % p
+            return np.where(t < n, t, p - t)
+        if lo == STRESS_FREE and n > 1:
+            t = np.where(low, -t, t)
+        else:
+            t = np.where(low, 0, t)
+        high = t >= n
+        if outlet:
+            t = np.where(high, -1, t)
+            return t
+        if hi == STRESS_FREE and n > 1:
+            t = np.where(high, 2 * (n - 1) - t, t)
+        else:
+            t = np.where(high, n - 1, t)
+    return t
+
+
+def _land(jj, ii, ky, kx, solid, p: StepParams):
+    """Flat landing index of each hop; -1 where it left the domain."""
+    ny, nx = solid.shape
+    ty = _map(jj + ky, ny, p.top, p.bottom)
+    tx = _map(ii + kx, nx, p.left, p.right)
+    gone = (ty < 0) | (tx < 0)
+    flat = np.where(gone, -1, ty * nx + tx)
+    blocked = ~gone & solid.reshape(-1)[np.maximum(flat, 0)]
+    if blocked.any():
+        b = np.nonzero(blocked)[0]
+        j, i, ay, ax = jj[b], ii[b], np.abs(ky[b]), np.abs(kx[b])
+        kk = np.maximum(ax, ay)
+        result = j * nx + i
+        pending = np.ones(b.size, dtype=bool)
+        for m in range(int(kk.max()) - 1, 0, -1):
+            sel = pending & (kk > m)
+            if not sel.any():
+                continue
+            sx = np.sign(kx[b][sel]) * ((ax[sel] * m) // kk[sel])
+            sy = np.sign(ky[b][sel]) * ((ay[sel] * m) // kk[sel])
+            y = _map(j[sel] + sy, ny, p.top, p.bottom)
+            x = _map(i[sel] + sx, nx, p.left, p.right)
+            ok = (y >= 0) & (x >= 0)
+            ok[ok] = ~solid[y[ok], x[ok]]
+            idx = np.nonzero(sel)[0][ok]
+            result[idx] = y[ok] * nx + x[ok]
+            pending[idx] = False
+        flat[b] = result
+    return flat
+
+
+def _inlet(Z, B, p: StepParams):
+    ny = Z.shape[0]
+    if p.top == INFLOW_GRADIENT:
+        return Z[0] + p.inflow_q
+    if p.top == INFLOW_DEPTH:
+        return (2 * B[0] - B[1] if ny > 1 else B[0]) + p.inflow_q
+    return B[0] + p.inflow_q
+
+
+def _neighbours(Z, B, solid, p: StepParams):
+    """Heights seen from each cell toward -x, +x, -y, +y (ghost values and solid rule)."""
+    ny, nx = Z.shape
+
+    def ghost_x(kind, inner):  # column beyond an X edge
+        if kind == PERIODIC:
+            return inner["wrap"]
+        if kind == STRESS_FREE and nx > 1:
+            return inner["mirror"]
+        return None  # the cell's own height
+
+    pad = np.empty((ny + 2, nx + 2), dtype=np.int64)
+    spad = np.zeros((ny + 2, nx + 2), dtype=bool)
+    pad[1:-1, 1:-1] = Z
+    spad[1:-1, 1:-1] = solid
+    own = np.zeros((ny + 2, nx + 2), dtype=bool)  # ghost cells that stand for "own height"
+    for side, kind in (("l", p.left), ("r", p.right)):
+        c, wrap, mirror = (0, nx - 1, 1) if side == "l" else (nx + 1, 0, nx - 2)
+        g = ghost_x(kind, {"wrap": wrap, "mirror": mirror})
+        if g is None:
+            own[:, c] = True
+        else:
+            pad[1:-1, c], spad[1:-1, c] = Z[:, g], solid[:, g]
+    zc = Z
+    zl = np.where(spad[1:-1, :-2] | own[1:-1, :-2], zc, pad[1:-1, :-2])
+    zr = np.where(spad[1:-1, 2:] | own[1:-1, 2:], zc, pad[1:-1, 2:])
+    # Y neighbours
+    up = np.empty_like(Z)
+    up[1:] = np.where(solid[:-1], Z[1:], Z[:-1])
+    if p.top == PERIODIC:
+        up[0] = np.where(solid[-1], Z[0], Z[-1])
+    elif p.top == STRESS_FREE and ny > 1:
+        up[0] = np.where(solid[1], Z[0], Z[1])
+    elif p.top in _INFLOWS:
+        up[0] = _inlet(Z, B, p)
+    else:
+        up[0] = Z[0]
+    down = np.empty_like(Z)
+    down[:-1] = np.where(solid[1:], Z[:-1], Z[1:])
+    last = Z[-1]
+    if p.bottom == PERIODIC:
+        down[-1] = np.where(solid[0], last, Z[0])
+    elif p.bottom == STRESS_FREE and ny > 1:
+        down[-1] = np.where(solid[-2], last, Z[-2])
+    elif p.bottom == OUTFLOW_GRADIENT:
+        down[-1] = last - p.outflow_q
+    elif p.bottom == FREE_OUTFLOW:
+        drop = np.zeros(nx, dtype=np.int64) if ny == 1 else np.where(solid[-2], 0, Z[-2] - last)
+        down[-1] = last - np.maximum(drop, 1)
+    else:
+        down[-1] = last
+    return zl, zr, up, down
+
+
+def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
+    """One synchronous step; returns (Z, vx, vy, vin, inflow, outflow) as new arrays."""
+    ny, nx = Z.shape
+    n = ny * nx
+    key = _step_key(p.seed, step)
+    cells = np.arange(n, dtype=np.uint64).reshape(ny, nx)
+    zl, zr, zu, zd = _neighbours(Z, B, solid, p)
+    tie_x = _random(key, cells, 0) & _U(1)
+    tie_y = _random(key, cells, 1) & _U(1)
+    if p.rough and p.rough_rule == 0:
+        sx = _choose(zl - Z, zr - Z, tie_x)
+    else:
+        sx = _choose(Z - zl, Z - zr, tie_x)
+        if p.rough:
+            sx = -sx
+    sy = _choose(Z - zu, Z - zd, tie_y)
+    gx = sx * INV_SCALE
+    gy = sy * INV_SCALE + p.body
+    if p.delta > 0.0:
+        ux = (_random(key, cells, 2) >> _U(11)).astype(np.float64) * 2.0 ** -53
+        uy = (_random(key, cells, 3) >> _U(11)).astype(np.float64) * 2.0 ** -53
+        gx = gx + p.delta * (2.0 * ux - 1.0)
+        gy = gy + p.delta * (2.0 * uy - 1.0)
+    col = np.arange(nx)
+    fric = ((col == 0) & (p.left == WALL_FRICTION)) | ((col == nx - 1) & (p.right == WALL_FRICTION))
+    if fric.any() and p.wall_friction > 0.0:
+        a = np.maximum(np.abs(gy[:, fric]) - p.wall_friction, 0.0)
+        gy[:, fric] = np.where(gy[:, fric] >= 0.0, a, -a)
+    wx = gx + p.keep * vx
+    wy = gy + p.keep * vy
+    slip = ((col == 0) & (p.left == NO_SLIP)) | ((col == nx - 1) & (p.right == NO_SLIP))
+    wy[:, slip] = 0.0
+    kx = _hop(p.beta * wx, p.rounding)
+    ky = _hop(p.beta * wy, p.rounding)
+    mat = Z - B
+    a = p.alpha * (np.abs(wx) + np.abs(wy)) * SCALE
+    amount = np.where(a >= mat, mat, np.minimum(a, 2.0 ** 62).astype(np.int64))
+    amount = np.where(((kx != 0) | (ky != 0)) & (mat > 0) & ~solid, amount, 0)
+    if p.stall_reset:
+        wx = np.where(amount == 0, 0.0, wx)
+        wy = np.where(amount == 0, 0.0, wy)
+    wx = np.where(solid, 0.0, wx)
+    wy = np.where(solid, 0.0, wy)
+    # scatter
+    src = np.nonzero(amount.reshape(-1))[0]
+    q = amount.reshape(-1)[src]
+    jj, ii = np.divmod(src, nx)
+    tgt = _land(jj, ii, ky.reshape(-1)[src], kx.reshape(-1)[src], solid, p)
+    inflow = 0
+    new_vin = vin.copy()
+    if p.top in _INFLOWS:
+        d = _inlet(Z, B, p) - Z[0]
+        w = np.where(d > 0, d * INV_SCALE, 0.0) + p.body + p.keep * vin
+        w = np.where(solid[0], 0.0, w)
+        new_vin = w
+        k = _hop(p.beta * w, p.rounding)
+        go = (k >= 1) & ~solid[0]
+        qi = (p.alpha * np.abs(w[go]) * SCALE).astype(np.int64)
+        cols = np.nonzero(go)[0]
+        rows = _map(k[go] - 1, ny, p.top, p.bottom)
+        for c in range(cols.size):  # walk down a column blocked by a solid cell: rare
+            while rows[c] > 0 and solid[rows[c], cols[c]]:
+                rows[c] -= 1
+        inflow = int(qi.sum())
+        src_t = np.where(rows < 0, -1, rows * nx + cols)
+        tgt = np.concatenate([tgt, src_t])
+        q = np.concatenate([q, qi])
+        src = np.concatenate([src, np.full(qi.size, -1, dtype=np.int64)])
+    stay = tgt >= 0
+    outflow = int(q[~stay].sum())
+    gain = np.bincount(tgt[stay], weights=q[stay], minlength=n)
+    own = src >= 0
+    loss = np.bincount(src[own], weights=q[own], minlength=n)
+    newZ = Z + np.rint(gain - loss).astype(np.int64).reshape(ny, nx)
+    return newZ, wx, wy, new_vin, inflow, outflow
+
+
+def numpy_advance(Z, B, solid, vx, vy, vin, step0: int, nsteps: int, p: StepParams):
+    """``nsteps`` NumPy steps; returns (Z, vx, vy, vin, inflow, outflow)."""
+    inflow = outflow = 0
+    for s in range(nsteps):
+        Z, vx, vy, vin, a, b = numpy_step(Z, B, solid, vx, vy, vin, step0 + s, p)
+        inflow += a
+        outflow += b
+    return Z, vx, vy, vin, inflow, outflow
