@@ -398,3 +398,25 @@ def test_analyze_dataset_end_to_end():
     assert set(sub) == {"slopes", "lattice"}
     with pytest.raises(ValueError):
         analyze_dataset(ds, what=["nonsense"])
+
+
+@settings(max_examples=25, deadline=None)
+@given(st.integers(-20, 20), st.integers(0, 2**31 - 1))
+def test_bump_velocity_integer_shift_of_random_smooth_profile(v, seed):
+    rng = np.random.default_rng(seed)
+    n = 96
+    spec = np.zeros(n // 2 + 1, complex)
+    spec[1:8] = rng.standard_normal(7) + 1j * rng.standard_normal(7)
+    row = np.fft.irfft(spec, n=n)
+    s = np.array([np.roll(row, v * t) for t in range(6)])
+    assert bump_velocity(s).velocity == pytest.approx(v, abs=1e-4)
+
+
+@settings(max_examples=20, deadline=None)
+@given(st.floats(4.0, 30.0), st.floats(0.1, 3.0), st.floats(0, 2 * np.pi))
+def test_stripe_wavelength_property(wavelength, amp, phase):
+    x = np.arange(120)
+    d = np.ones((4, 1)) * (amp * np.cos(2 * np.pi * x / wavelength + phase))[None, :]
+    m = measure_stripes(d)
+    assert m.wavelength == pytest.approx(wavelength, rel=1e-4)
+    assert m.amplitude == pytest.approx(amp, rel=1e-3)

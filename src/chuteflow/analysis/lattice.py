@@ -135,16 +135,19 @@ def lattice_vectors(depth, *, periodic=(True, True), solid=None, detrend="auto",
     sx = ((np.arange(nx) + nx // 2) % nx) - nx // 2
     by, bx = int(sy[iy]), int(sx[ix])
 
-    def hood(cy, cx):
-        m = np.zeros_like(p, dtype=bool)
-        for oy in range(-radius, radius + 1):
-            for ox in range(-radius, radius + 1):
-                m[(cy + oy) % ny, (cx + ox) % nx] = True
+    offs = np.arange(-radius, radius + 1)
+
+    def mark(m, cy, cx):
+        m[np.ix_((cy + offs) % ny, (cx + offs) % nx)] = True
         return m
 
+    def hood(cy, cx):
+        return mark(np.zeros_like(p, dtype=bool), cy, cx)
+
     excl = np.zeros_like(p, dtype=bool)
-    for m in range(-max(ny, nx), max(ny, nx) + 1):
-        excl |= hood(m * by, m * bx)
+    mmax = int(max(ny, nx) // max(1, min(abs(by) or ny, abs(bx) or nx))) + 1
+    for m in range(-mmax, mmax + 1):  # harmonics m k1, wrapped around the periodic spectrum
+        mark(excl, m * by, m * bx)
     gy, gx = np.meshgrid(sy, sx, indexing="ij")
     norm = np.hypot(by, bx)
     excl |= np.abs(gy * bx - gx * by) / norm <= 1.0
