@@ -129,15 +129,57 @@ for _m in _VERB_MODULES:
             raise
 
 
+def _click_module():
+    """typer >= 0.17 vendors click as ``typer._click``; older typers use click itself."""
+    try:
+        from typer import _click as click  # type: ignore[attr-defined]
+    except ImportError:  # pragma: no cover - older typer
+        import click
+    return click
+
+
+_GLOBAL_FLAGS = {"--debug", "--quiet", "-q"}
+_GLOBAL_VALUED = {"--log-level"}
+
+
+def _hoist_global_options(args: list[str]) -> list[str]:
+    """Let the global options (--debug, --quiet/-q, --log-level) stand anywhere on the line:
+    ``chuteflow run fig2 --out a.nc -q`` is ``chuteflow -q run fig2 --out a.nc``."""
+    head, rest, i = [], [], 0
+    while i < len(args):
+        a = args[i]
+        if a == "--":
+            rest.extend(args[i:])
+            break
+        if a in _GLOBAL_FLAGS:
+            head.append(a)
+        elif a in _GLOBAL_VALUED and i + 1 < len(args):
+            head.extend(args[i:i + 2])
+            i += 1
+        elif a.split("=", 1)[0] in _GLOBAL_VALUED and "=" in a:
+            head.append(a)
+        else:
+            rest.append(a)
+        i += 1
+    return head + rest
+
+
+def _one_line(text: str) -> str:
+    return " ".join(str(text).split())
+
+
 def main(argv: list[str] | None = None) -> int:
-    args = list(sys.argv[1:] if argv is None else argv)
+    """Run the command line; returns the exit status (0 ok, 2 bad input, 1 internal error)."""
+    args = _hoist_global_options(list(sys.argv[1:] if argv is None else argv))
     debug = "--debug" in args
+    click = _click_module()
+    _STATE.update(debug=False, quiet=False)
     try:
         app(args=args, prog_name="chuteflow", standalone_mode=False)
     except ChuteflowError as exc:
         if debug:
             raise
-        typer.echo(f"chuteflow: error: {exc}", err=True)
+        typer.echo(f"chuteflow: error: {_one_line(exc)}", err=True)
         return 2
     except KeyboardInterrupt:
         typer.echo("chuteflow: interrupted", err=True)
@@ -145,18 +187,23 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0) if not isinstance(exc.code, str) else 2
     except Exception as exc:  # click's usage errors and anything unforeseen
-        import click
-
         if isinstance(exc, click.exceptions.Exit):
             return exc.exit_code
-        if isinstance(exc, click.ClickException):
-            exc.show()
-            return 2
         if isinstance(exc, click.exceptions.Abort):
+            typer.echo("chuteflow: aborted", err=True)
             return 1
+        if isinstance(exc, click.ClickException):
+            if debug:
+                raise
+            msg = _one_line(exc.format_message())
+            ctx = getattr(exc, "ctx", None)
+            hint = f" (see '{ctx.command_path} --help')" if ctx is not None else ""
+            typer.echo(f"chuteflow: error: {msg}{hint}", err=True)
+            return 2
         if debug:
             raise
-        typer.echo(f"chuteflow: internal error: {exc.__class__.__name__}: {exc} (rerun with --debug for the traceback)", err=True)
+        typer.echo(f"chuteflow: internal error: {exc.__class__.__name__}: {_one_line(exc)} "
+                   f"(rerun with --debug for the traceback)", err=True)
         return 1
     return 0
 

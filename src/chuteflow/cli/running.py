@@ -50,7 +50,10 @@ class Progress:
 
 def add_standard_outputs(sim: Simulation, out: Path, *, start: int, stop: int, overwrite=False, append=False):
     rc = sim.config.run
-    schedules = [SpecifiedSteps([start, stop, *rc.output_steps])]
+    # a continuation (append) writes exactly the snapshots an uninterrupted run would have
+    # written after ``start``; a fresh output starts with the snapshot at ``start``
+    first = [] if append else [start]
+    schedules = [SpecifiedSteps([*first, stop, *rc.output_steps])]
     if rc.output_every > 0:
         schedules.append(IterationInterval(rc.output_every))
     writer = DatasetWriter(out, format=rc.format.value if out.suffix.lower() not in (".nc", ".zarr") else None,

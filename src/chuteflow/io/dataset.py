@@ -162,12 +162,7 @@ class DatasetWriter:
 
     def open(self, sim) -> None:
         if self.append and self.path.exists():
-            self._n = -1  # extend an existing store
-            if self.format == "netcdf":
-                import netCDF4
-
-                self._nc = netCDF4.Dataset(self.path, "a")
-                self._n = len(self._nc.dimensions["time"])
+            self._open_append(sim)
             return
         check_output_path(self.path, overwrite=self.overwrite)
         if self.overwrite and self.path.exists():
@@ -175,9 +170,93 @@ class DatasetWriter:
 
             shutil.rmtree(self.path) if self.path.is_dir() else self.path.unlink()
 
+    # -- appending (resume) -------------------------------------------------------------------
+    def _expected_vars(self, sim) -> set:
+        ds = snapshot_dataset(sim.model, None, velocity=self.velocity, flux=self.flux, static=False)
+        return {n for n in ds.variables if "time" in ds[n].dims}
+
+    def _check_compatible(self, sim, attrs: dict, shape: tuple, names: set) -> None:
+        p = self.path
+        if "config_json" not in attrs:
+            raise OutputError(f"output '{p}' is not a chuteflow run (no config_json attribute); choose another --out")
+        if tuple(shape) != tuple(sim.state.shape):
+            raise OutputError(f"output '{p}' has grid (ny, nx) = {tuple(shape)}, the run {tuple(sim.state.shape)}; choose another --out")
+        missing = sorted(self._expected_vars(sim) - names)
+        if missing:
+            raise OutputError(f"output '{p}' has no variable(s) {', '.join(missing)} to append to "
+                              f"(run.velocity/run.flux differ); choose another --out")
+        theirs = json.loads(attrs["config_json"])
+        ours = sim.config.to_dict()
+        differ = [k for k in ours if k not in ("run", "name", "description") and theirs.get(k) != ours[k]]
+        if differ:
+            raise OutputError(f"output '{p}' was written with a different [{differ[0]}] configuration; "
+                              f"choose another --out")
+
+    def _keep(self, times: np.ndarray, start: int) -> int:
+        """Number of existing snapshots to keep: those up to ``start``. The one at ``start``
+        (complete: the checkpoint at ``start`` was written after it) is kept as it is, since
+        it holds the diagnostics of the step before it, which a continuation cannot recompute."""
+        keep = int(np.searchsorted(times, start, side="right"))
+        self._skip_step = start if keep and times[keep - 1] == start else None
+        return keep
+
+    def _open_append(self, sim) -> None:
+        """Continue an existing store from the simulation's current step: every snapshot at an
+        earlier step is kept, later ones (written before an interruption) are replaced."""
+        start = sim.clock.step
+        if self.format == "netcdf":
+            import netCDF4
+
+            try:
+                nc = netCDF4.Dataset(self.path, "a")
+            except OSError as exc:
+                raise OutputError(f"output '{self.path}' cannot be opened to append: {exc.strerror or exc}") from None
+            try:
+                attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
+                if "time" not in nc.dimensions or "y" not in nc.dimensions or "x" not in nc.dimensions:
+                    raise OutputError(f"output '{self.path}' is not a chuteflow run; choose another --out")
+                shape = (len(nc.dimensions["y"]), len(nc.dimensions["x"]))
+                self._check_compatible(sim, attrs, shape, set(nc.variables))
+                times = np.ma.filled(np.ma.asarray(nc.variables["time"][:]), np.iinfo(np.int64).max)
+            except BaseException:
+                nc.close()
+                raise
+            self._nc = nc
+            self._n = self._keep(np.asarray(times, dtype=np.int64), start)
+            bad = np.flatnonzero(np.diff(np.asarray(times[: self._n], dtype=np.int64)) <= 0)
+            if bad.size:
+                nc.close()
+                self._nc = None
+                raise OutputError(f"output '{self.path}' has snapshot steps out of order; choose another --out")
+            return
+        # zarr: trim every time-indexed array to the snapshots before ``start``
+        import zarr
+
+        try:
+            group = zarr.open_group(str(self.path), mode="r+")
+        except Exception as exc:  # zarr raises several kinds for a non-store
+            raise OutputError(f"output '{self.path}' cannot be opened to append: {exc}") from None
+        attrs = dict(group.attrs)
+        arrays = {name: group[name] for name in group.array_keys()}
+        dims = {name: tuple(a.attrs.get("_ARRAY_DIMENSIONS", ())) for name, a in arrays.items()}
+        if "time" not in arrays or "height" not in arrays:
+            raise OutputError(f"output '{self.path}' is not a chuteflow run; choose another --out")
+        self._check_compatible(sim, attrs, arrays["height"].shape[1:], set(arrays))
+        timed = [n for n, d in dims.items() if d and d[0] == "time"]
+        n_all = min(arrays[n].shape[0] for n in timed)  # a killed append can leave some arrays longer
+        times = np.asarray(arrays["time"][:n_all], dtype=np.int64)
+        keep = self._keep(times, start)
+        for n in timed:
+            a = arrays[n]
+            if a.shape[0] != keep:
+                a.resize((keep, *a.shape[1:]))
+        self._n = keep
+
     def write(self, sim, diagnostics: dict | None) -> None:
+        if getattr(self, "_skip_step", None) is not None and sim.clock.step == self._skip_step:
+            return
         if self.format == "zarr":
-            first = self._n == 0
+            first = self._n == 0 and not self.path.exists()
             ds = snapshot_dataset(sim.model, diagnostics, velocity=self.velocity, flux=self.flux, static=first)
             try:
                 if first:

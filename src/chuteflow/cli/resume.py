@@ -1,0 +1,99 @@
+"""``chuteflow resume``: continue a run from its checkpoint, bit-identically to a run that was
+never interrupted, appending to the run's output."""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+from typing import List, Optional
+
+import typer
+
+from chuteflow.cli.main import SetOpt, _STATE, app
+from chuteflow.errors import ChuteflowError, ConfigError
+
+log = logging.getLogger("chuteflow.resume")
+
+_SUFFIX = ".ckpt.npz"
+
+
+def find_checkpoint(source: str) -> Path:
+    """The checkpoint named by ``source``: a checkpoint file, or a run output whose
+    ``OUT.ckpt.npz`` exists next to it."""
+    p = Path(source)
+    if p.name.endswith(_SUFFIX) or p.suffix == ".npz":
+        if not p.exists():
+            prev = p.with_name(p.name + ".prev")
+            hint = f" (its previous version '{prev}' exists: pass that)" if prev.exists() else ""
+            raise ChuteflowError(f"checkpoint '{p}' does not exist{hint}")
+        return p
+    sibling = p.with_name(p.name + _SUFFIX)
+    if sibling.exists():
+        return sibling
+    if p.exists():
+        raise ChuteflowError(f"'{p}' is not a checkpoint and has no checkpoint '{sibling}' next to it "
+                             f"(run with --checkpoint-every N to write one)")
+    raise ChuteflowError(f"checkpoint '{p}' does not exist")
+
+
+def default_output(ckpt: Path) -> Path | None:
+    """The run output a checkpoint belongs to (``OUT.ckpt.npz`` -> ``OUT``)."""
+    name = ckpt.name
+    for suffix in (_SUFFIX, _SUFFIX + ".prev"):
+        if name.endswith(suffix) and len(name) > len(suffix):
+            return ckpt.with_name(name[: -len(suffix)])
+    return None
+
+
+@app.command()
+def resume(
+    checkpoint: str = typer.Argument(..., help="checkpoint (OUT.ckpt.npz) or the run output OUT whose checkpoint to use"),
+    out: Optional[Path] = typer.Option(None, "--out", "-o", help="output to continue (default: the checkpoint's run, OUT)"),
+    steps: Optional[int] = typer.Option(None, "--steps", help="run this many more steps from the checkpoint"),
+    until: Optional[int] = typer.Option(None, "--until", help="run up to this step (default: the run's run.steps)"),
+    sets: Optional[List[str]] = SetOpt,
+    checkpoint_every: Optional[int] = typer.Option(None, "--checkpoint-every", help="checkpoint every N steps (default: as the run did)"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="start --out afresh instead of appending to it"),
+):
+    """Continue a checkpointed run, bit-identically to an uninterrupted run.
+
+    The output is appended to: snapshots up to the checkpoint's step are kept, later ones
+    (written before the interruption) are written again, identically.
+
+    Example: chuteflow run fig4 --out fig4.nc --checkpoint-every 500   (killed)
+             chuteflow resume fig4.nc.ckpt.npz      (or: chuteflow resume fig4.nc)
+    """
+    from chuteflow.cli.running import run_to_output
+    from chuteflow.config import load_config
+    from chuteflow.io import load_checkpoint
+
+    if steps is not None and until is not None:
+        raise ConfigError("give either --steps or --until, not both")
+    if steps is not None and steps < 0:
+        raise ConfigError(f"--steps {steps} must be >= 0")
+    ckpt = find_checkpoint(checkpoint)
+    cfg, state = load_checkpoint(ckpt)
+    start = state.step
+    if until is None:
+        until = start + steps if steps is not None else cfg.run.steps
+    if until < start:
+        raise ConfigError(f"the checkpoint is at step {start}, past --until {until}")
+    if until == start:
+        raise ConfigError(f"the checkpoint is at step {start}, already the end of the run (step {until}); "
+                          f"pass --steps N or --until N to run further")
+    overrides = list(sets or [])
+    changed = {o.partition("=")[0].strip().split(".")[0] for o in overrides}
+    if changed - {"run"}:
+        log.warning("--set outside [run] changes the model: the continuation will differ from an uninterrupted run")
+    # the equivalent uninterrupted run goes from step 0 to ``until``: that is the configuration
+    overrides.append(f"run.steps={until}")
+    if checkpoint_every is not None:
+        overrides.append(f"run.checkpoint_every={checkpoint_every}")
+    cfg = load_config(cfg, overrides=overrides)
+    if out is None:
+        out = default_output(ckpt)
+        if out is None:
+            raise ConfigError(f"cannot tell which output '{ckpt}' belongs to; pass --out PATH")
+    append = out.exists() and not overwrite
+    run_to_output(cfg, out, state=state, append=append, overwrite=overwrite, until=until,
+                  quiet=_STATE.get("quiet", False))
