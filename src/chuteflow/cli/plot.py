@@ -1,0 +1,87 @@
+"""``chuteflow plot`` and ``chuteflow animate``: figures and animations of a run."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from chuteflow.cli.main import _STATE, app
+from chuteflow.errors import ChuteflowError
+
+_KINDS = "relief, surface3d, depth, histogram, profiles, spacetime"
+
+
+@app.command()
+def plot(
+    run: Path = typer.Argument(..., help="a run output (.nc or .zarr)"),
+    out: Path = typer.Option(..., "--out", "-o", help="figure file: .png, .pdf or .svg"),
+    kind: str = typer.Option("relief", "--kind", "-k", help=f"what to draw: {_KINDS}"),
+    time: Optional[int] = typer.Option(None, "--time", "-t", help="step of the snapshot (default: the last)"),
+    dpi: int = typer.Option(150, "--dpi", help="resolution of PNG output", min=10, max=2400),
+    detrend: bool = typer.Option(False, "--detrend", help="relief: subtract the best-fit plane (bumps on a chute)"),
+):
+    """Draw one figure of a run: shaded relief, 3D surface, depth map (obstacles drawn),
+    slope histogram, velocity profiles or space-time diagram.
+
+    Example: chuteflow plot fig4.nc --kind depth --out fig4-depth.pdf --time 5000
+    """
+    from chuteflow.plotting import KINDS, save_figure, snapshot_figure
+    from chuteflow.plotting.save import FIGURE_FORMATS, check_writable
+
+    if kind not in KINDS:
+        raise ChuteflowError(f"--kind '{kind}' is not one of {', '.join(KINDS)}")
+    check_writable(out, FIGURE_FORMATS)  # before any work
+    from chuteflow.io import open_run
+
+    result = open_run(run)
+    options = {"detrend": True} if (detrend and kind == "relief") else {}
+    fig = snapshot_figure(result, kind, time=time, **options)
+    save_figure(fig, out, dpi=dpi)
+    if not _STATE.get("quiet"):
+        typer.echo(f"wrote {out}")
+
+
+@app.command()
+def animate(
+    run: Path = typer.Argument(..., help="a run output (.nc or .zarr)"),
+    out: Path = typer.Option(..., "--out", "-o", help="animation file: .mp4 (ffmpeg from imageio-ffmpeg) or .gif"),
+    kind: str = typer.Option("relief", "--kind", "-k", help="relief (hill-shaded height) or depth"),
+    fps: float = typer.Option(10.0, "--fps", help="frames (snapshots) per second"),
+    stride: int = typer.Option(1, "--stride", help="use every N-th snapshot"),
+    dpi: int = typer.Option(100, "--dpi", help="resolution", min=10, max=600),
+    detrend: bool = typer.Option(False, "--detrend", help="relief: subtract the best-fit plane of each frame"),
+):
+    """Animate every snapshot of a run to MP4 or GIF.
+
+    Example: chuteflow animate fig3b.nc --out fig3b.mp4 --fps 15 --kind relief
+    """
+    from chuteflow.plotting.animation import ANIMATION_FORMATS, ANIMATION_KINDS, animate as _animate
+    from chuteflow.plotting.save import check_writable
+
+    if kind not in ANIMATION_KINDS:
+        raise ChuteflowError(f"--kind '{kind}' is not one of {', '.join(ANIMATION_KINDS)}")
+    if not fps > 0 or fps > 1000:
+        raise ChuteflowError(f"--fps {fps:g} must lie in (0, 1000]")
+    if stride < 1:
+        raise ChuteflowError(f"--stride {stride} must be >= 1")
+    check_writable(out, ANIMATION_FORMATS, what="animation")
+    from chuteflow.io import open_run
+
+    result = open_run(run)
+    bar = None
+    if not _STATE.get("quiet") and sys.stderr.isatty():
+        from rich.progress import Progress
+
+        bar = Progress(transient=True)
+    if bar is None:
+        _animate(result, out, kind=kind, fps=fps, stride=stride, dpi=dpi, detrend=detrend)
+    else:
+        with bar:
+            task = bar.add_task("frames", total=None)
+            _animate(result, out, kind=kind, fps=fps, stride=stride, dpi=dpi, detrend=detrend,
+                     progress=lambda done, total: bar.update(task, completed=done, total=total))
+    if not _STATE.get("quiet"):
+        typer.echo(f"wrote {out}")
