@@ -1,0 +1,507 @@
+"""Measures: the quantities a sweep records at each point (one scalar or string per point).
+
+A measure is a name, a function ``func(run, **options)`` of a :class:`PointRun` (the finished
+model of one point, its last step's diagnostics and any recorded snapshots), a ``kind`` (float,
+int, bool or str: the store's dtype), units and a one-line description. A measure that needs a
+space-time record (bump velocity) declares a :class:`Record`: snapshots of the depth every
+``every`` steps over the last ``last`` steps of the run (an int) or the last fraction of it
+(a float <= 1).
+
+Built-ins that need only numpy: ``stalled``, ``mean_speed``, ``moved``, ``mean_depth``,
+``max_depth``, ``volume``, ``roughness``, ``outflow_rate``, ``inflow_rate``, ``budget_error``,
+``roughness_growth``. Built-ins that call :mod:`chuteflow.analysis` (looked up when used; if the
+function is missing the measure is skipped and the store's attrs say so): ``regime``,
+``standoff``, ``shock_y``, ``stripe_wavelength``, ``stripe_amplitude``, ``bump_velocity``,
+``surface_regime`` (the Fig. 3 states: stalled, smooth, growing, upstream).
+
+Add your own with :func:`register_measure` (workers must be able to import the function: define
+it in a module, not in ``__main__``, unless the sweep runs on Dask, which pickles by value)::
+
+    from chuteflow.sweeps import register_measure
+
+    @register_measure("peak_depth", kind="float", units="h.u.", description="largest depth")
+    def peak_depth(run):
+        return run.depth.max()
+
+Measure options: ``"stalled:threshold=0.01"`` on the command line, or
+``measures={"stalled": {"threshold": 0.01}}`` from Python. ``every`` and ``last`` change a
+measure's record.
+"""
+
+from __future__ import annotations
+
+import importlib
+import math
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from typing import Any, Callable, Iterable, Mapping
+
+import numpy as np
+
+from chuteflow.errors import ConfigError
+
+KINDS = ("float", "int", "bool", "str")
+
+
+@dataclass(frozen=True)
+class Record:
+    """Snapshots a measure needs: every ``every`` steps (None: only the window's first and last
+    step) over the last ``last`` steps (int) or the last fraction ``last`` (float <= 1) of the
+    run; ``depth``: keep the depth field (else only the counters)."""
+
+    last: float | int = 0.25
+    every: int | None = None
+    depth: bool = True
+
+    def span(self, total: int) -> int:
+        if isinstance(self.last, float) and self.last <= 1.0:
+            return max(1, int(round(self.last * total)))
+        return max(1, min(int(self.last), total))
+
+    def steps(self, total: int) -> list[int]:
+        """The steps (0 .. total) at which a snapshot is taken, ascending; always holds ``total``."""
+        if total <= 0:
+            return [0]
+        span = self.span(total)
+        start = total - span
+        if self.every is None or self.every <= 0:
+            return sorted({start, total})
+        out = list(range(total, start - 1, -int(self.every)))
+        return sorted(out)
+
+
+@dataclass
+class Snapshot:
+    step: int
+    inflow: int
+    outflow: int
+    volume: int
+    depth: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class Measure:
+    name: str
+    func: Callable[..., Any]
+    kind: str = "float"
+    units: str = ""
+    description: str = ""
+    record: Record | None = None
+    requires: tuple[str, ...] = ()
+    #: ordered categories of a string measure (regime diagrams colour them in this order)
+    categories: tuple[str, ...] = ()
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.kind not in KINDS:
+            raise ConfigError(f"measure '{self.name}': kind '{self.kind}' is not one of {', '.join(KINDS)}")
+
+    def with_options(self, options: Mapping[str, Any] | None) -> "Measure":
+        if not options:
+            return self
+        opts = dict(options)
+        record = self.record
+        if "every" in opts or "last" in opts:
+            record = replace(record or Record(), **{k: opts.pop(k) for k in ("every", "last") if k in opts})
+        return replace(self, record=record, options={**self.options, **opts})
+
+    def unavailable(self) -> str | None:
+        """Why this measure cannot run here (a function it needs is missing), else None."""
+        for req in self.requires:
+            if analysis_function(req) is None:
+                return f"chuteflow.analysis.{req} is not available"
+        return None
+
+    def compute(self, run: "PointRun"):
+        run.record = self.record
+        try:
+            return coerce(self.kind, self.func(run, **dict(self.options)))
+        finally:
+            run.record = None
+
+    def describe(self) -> dict:
+        return {"name": self.name, "kind": self.kind, "units": self.units, "description": self.description,
+                "options": {k: _jsonable(v) for k, v in self.options.items()},
+                "record": None if self.record is None else {"last": self.record.last, "every": self.record.every},
+                "categories": list(self.categories)}
+
+
+def _jsonable(v):
+    if isinstance(v, np.generic):
+        return v.item()
+    return v if isinstance(v, (int, float, str, bool, type(None), list, dict)) else repr(v)
+
+
+FILL = {"float": np.nan, "int": -1, "bool": False, "str": ""}
+
+
+def coerce(kind: str, value):
+    """A measure's value as the store's type (None, NaN and inf kept as NaN for floats)."""
+    if isinstance(value, np.ndarray) and value.size == 1:
+        value = value.reshape(()).item()
+    if isinstance(value, np.generic):
+        value = value.item()
+    if kind == "float":
+        return math.nan if value is None else float(value)
+    if kind == "int":
+        return FILL["int"] if value is None else int(value)
+    if kind == "bool":
+        return bool(value)
+    return "" if value is None else str(value)
+
+
+class PointRun:
+    """What a measure sees: the finished ``model`` of one point (``config`` is the point's
+    configuration as the sweep gave it), ``diagnostics`` of its last step (``moved``, ``hop_x``,
+    ``hop_y``, absent for a run of 0 steps) and ``snapshots`` by step."""
+
+    def __init__(self, model, config, diagnostics: dict, snapshots: Mapping[int, Snapshot]):
+        self.model = model
+        self.config = config
+        self.diagnostics = diagnostics
+        self.snapshots = dict(snapshots)
+        #: the :class:`Record` of the measure being computed (with its options applied)
+        self.record: Record | None = None
+
+    @property
+    def state(self):
+        return self.model.state
+
+    @cached_property
+    def depth(self) -> np.ndarray:
+        return self.model.state.depth()
+
+    @cached_property
+    def surface(self) -> np.ndarray:
+        return self.model.state.surface()
+
+    @property
+    def solid(self) -> np.ndarray:
+        return self.model.state.solid
+
+    @property
+    def steps(self) -> int:
+        return int(self.model.state.step)
+
+    def series(self, record: Record) -> tuple[np.ndarray, np.ndarray]:
+        """``(steps, depth[t, y, x])`` of the snapshots ``record`` asked for."""
+        steps = [s for s in record.steps(self.config.run.steps) if s in self.snapshots]
+        if any(self.snapshots[s].depth is None for s in steps):
+            raise RuntimeError("the snapshots of this record hold no depth")
+        return np.array(steps), np.stack([self.snapshots[s].depth for s in steps])
+
+    def counters(self, record: Record) -> tuple[Snapshot, Snapshot]:
+        """The first and last snapshot of ``record``'s window."""
+        steps = [s for s in record.steps(self.config.run.steps) if s in self.snapshots]
+        return self.snapshots[steps[0]], self.snapshots[steps[-1]]
+
+
+_REGISTRY: dict[str, Measure] = {}
+
+
+def register_measure(name: str, func: Callable | None = None, *, kind: str = "float", units: str = "",
+                     description: str = "", record: Record | None = None, requires: Iterable[str] = (),
+                     categories: Iterable[str] = (), replace_existing: bool = False):
+    """Register a measure (usable as a decorator). Returns the function."""
+
+    def deco(f):
+        if name in _REGISTRY and not replace_existing:
+            raise ConfigError(f"measure '{name}' is already registered")
+        _REGISTRY[name] = Measure(name, f, kind, units, description or (f.__doc__ or "").strip().split("\n")[0],
+                                  record, tuple(requires), tuple(categories))
+        return f
+
+    return deco(func) if func is not None else deco
+
+
+def measures() -> dict[str, Measure]:
+    """The registered measures by name."""
+    return dict(_REGISTRY)
+
+
+def get_measure(name: str) -> Measure:
+    try:
+        return _REGISTRY[name]
+    except KeyError:
+        raise ConfigError(f"unknown measure '{name}'; known measures: {', '.join(sorted(_REGISTRY))}") from None
+
+
+def parse_measure(text: str) -> tuple[str, dict]:
+    """``"name"`` or ``"name:key=value,key=value"`` -> (name, options)."""
+    from chuteflow.config.loading import parse_value
+
+    name, _, rest = text.partition(":")
+    opts = {}
+    for item in filter(None, (s.strip() for s in rest.split(","))):
+        if "=" not in item:
+            raise ConfigError(f"--measure {text}: an option must look like key=value")
+        k, _, v = item.partition("=")
+        opts[k.strip()] = parse_value(v.strip())
+    return name.strip(), opts
+
+
+def resolve_measures(spec, config=None) -> tuple[list[Measure], dict[str, str]]:
+    """The measures a sweep records and ``{name: reason}`` of those skipped as unavailable.
+
+    ``spec``: None (the defaults for ``config``), a list of names / "name:k=v" strings /
+    :class:`Measure` objects / callables (recorded as floats under their ``__name__``), or a
+    mapping ``{name: options}``."""
+    if spec is None:
+        spec = default_measures(config)
+    items: list[tuple[Any, dict]] = []
+    if isinstance(spec, Mapping):
+        items = [(k, dict(v or {})) for k, v in spec.items()]
+    elif isinstance(spec, (str, Measure)) or callable(spec):
+        items = [(spec, {})]
+    else:
+        for s in spec:
+            items.append(parse_measure(s) if isinstance(s, str) else (s, {}))
+    out: list[Measure] = []
+    skipped: dict[str, str] = {}
+    for item, opts in items:
+        if isinstance(item, Measure):
+            m = item
+        elif isinstance(item, str):
+            m = get_measure(item)
+        elif callable(item):
+            m = Measure(getattr(item, "__name__", "measure"), item)
+        else:
+            raise ConfigError(f"a measure must be a name, a Measure or a function, not {item!r}")
+        m = m.with_options(opts)
+        if any(o.name == m.name for o in out):
+            raise ConfigError(f"measure '{m.name}' is given twice")
+        why = m.unavailable()
+        if why:
+            skipped[m.name] = why
+            continue
+        out.append(m)
+    return out, skipped
+
+
+def default_measures(config=None) -> list[str]:
+    """The measures recorded when none are named: the numpy built-ins, the shock measures when
+    the configuration has an obstacle, the stripe measures otherwise."""
+    names = ["stalled", "mean_speed", "mean_depth", "roughness", "outflow_rate", "budget_error"]
+    has_obstacle = config is not None and config.obstacle.kind.value != "none"
+    names += ["regime", "standoff"] if has_obstacle else ["stripe_wavelength"]
+    return names
+
+
+# ---------------------------------------------------------------------------------------------
+# chuteflow.analysis, looked up lazily (the module is optional for this package)
+
+_ANALYSIS_MODULES = ("chuteflow.analysis", "chuteflow.analysis.shocks", "chuteflow.analysis.stripes",
+                     "chuteflow.analysis.bumps", "chuteflow.analysis.roughness", "chuteflow.analysis.slopes")
+
+
+def analysis_function(name: str):
+    """``chuteflow.analysis.<name>`` (or from one of its submodules), or None if missing."""
+    for mod in _ANALYSIS_MODULES:
+        try:
+            m = importlib.import_module(mod)
+        except ImportError:
+            continue
+        f = getattr(m, name, None)
+        if callable(f):
+            return f
+    return None
+
+
+def _analysis(name: str):
+    f = analysis_function(name)
+    if f is None:
+        raise RuntimeError(f"chuteflow.analysis.{name} is not available")
+    return f
+
+
+# ---------------------------------------------------------------------------------------------
+# numpy built-ins
+
+def _fluid_mean(a: np.ndarray, solid: np.ndarray) -> float:
+    fl = ~solid
+    return float(a[fl].mean()) if fl.any() else math.nan
+
+
+def _mean_speed(run: PointRun) -> float:
+    d = run.diagnostics
+    if "moved" not in d:
+        return 0.0
+    from chuteflow.kernels.fixedpoint import INV_SCALE
+
+    moved = np.asarray(d["moved"], dtype=np.float64) * INV_SCALE
+    hop = np.abs(np.asarray(d["hop_x"], dtype=np.float64)) + np.abs(np.asarray(d["hop_y"], dtype=np.float64))
+    if hop.shape != moved.shape:
+        hop = np.ones_like(moved)
+    volume = float(run.depth[~run.solid].sum())
+    return float((moved * hop).sum() / volume) if volume > 0 else 0.0
+
+
+@register_measure("mean_speed", kind="float", units="cells/step")
+def mean_speed(run: PointRun) -> float:
+    """mean distance travelled by the material in the last step: sum(moved * |hop|) / volume"""
+    return _mean_speed(run)
+
+
+@register_measure("moved", kind="float", units="h.u.")
+def moved(run: PointRun) -> float:
+    """material moved in the last step, mean per fluid cell"""
+    if "moved" not in run.diagnostics:
+        return 0.0
+    from chuteflow.kernels.fixedpoint import INV_SCALE
+
+    return _fluid_mean(np.asarray(run.diagnostics["moved"], dtype=np.float64) * INV_SCALE, run.solid)
+
+
+@register_measure("stalled", kind="bool")
+def stalled(run: PointRun, threshold: float = 0.0) -> bool:
+    """whether the flow stalled: no material moved in the last step, or mean_speed <= threshold"""
+    d = run.diagnostics
+    if "moved" not in d or not np.any(d["moved"]):
+        return True
+    return _mean_speed(run) <= float(threshold)
+
+
+@register_measure("mean_depth", kind="float", units="h.u.")
+def mean_depth(run: PointRun) -> float:
+    """mean depth of material over the open cells at the end"""
+    return _fluid_mean(run.depth, run.solid)
+
+
+@register_measure("max_depth", kind="float", units="h.u.")
+def max_depth(run: PointRun) -> float:
+    """largest depth of material at the end"""
+    return float(run.depth[~run.solid].max())
+
+
+@register_measure("volume", kind="float", units="h.u. cells")
+def volume(run: PointRun) -> float:
+    """material in the domain at the end"""
+    return float(run.depth[~run.solid].sum())
+
+
+def _plane_rms(z: np.ndarray, solid: np.ndarray) -> float:
+    fl = ~solid
+    if not fl.any():
+        return math.nan
+    yy, xx = np.nonzero(fl)
+    a = np.column_stack([np.ones(yy.size), xx, yy]).astype(float)
+    coef, *_ = np.linalg.lstsq(a, z[fl], rcond=None)
+    r = z[fl] - a @ coef
+    return float(np.sqrt(np.mean(r * r)))
+
+
+@register_measure("roughness", kind="float", units="h.u.")
+def roughness(run: PointRun, field: str = "surface") -> float:
+    """RMS of the surface (or depth: field=depth) about its least-squares plane, open cells"""
+    z = run.surface if field == "surface" else run.depth
+    return _plane_rms(z, run.solid)
+
+
+@register_measure("outflow_rate", kind="float", units="h.u. cells/step", record=Record(last=0.25, depth=False))
+def outflow_rate(run: PointRun) -> float:
+    """material leaving the domain per step over the last quarter of the run (last=...)"""
+    a, b = run.counters(run.record)
+    from chuteflow.kernels.fixedpoint import INV_SCALE
+
+    return (b.outflow - a.outflow) * INV_SCALE / (b.step - a.step) if b.step > a.step else 0.0
+
+
+@register_measure("inflow_rate", kind="float", units="h.u. cells/step", record=Record(last=0.25, depth=False))
+def inflow_rate(run: PointRun) -> float:
+    """material entering the domain per step over the last quarter of the run (last=...)"""
+    a, b = run.counters(run.record)
+    from chuteflow.kernels.fixedpoint import INV_SCALE
+
+    return (b.inflow - a.inflow) * INV_SCALE / (b.step - a.step) if b.step > a.step else 0.0
+
+
+@register_measure("budget_error", kind="int", units="fixed-point units")
+def budget_error(run: PointRun) -> int:
+    """volume + outflow - inflow - initial volume, exact (0 in every correct run)"""
+    return int(run.state.budget().error)
+
+
+def _growth(run: PointRun, record: Record) -> float:
+    steps, series = run.series(record)
+    r = np.array([_plane_rms(d, run.solid) for d in series])
+    if len(r) < 2 or not np.all(np.isfinite(r)) or r[0] <= 0 or r[-1] <= 0:
+        return math.nan
+    return float(np.log(r[-1] / r[0]) / (steps[-1] - steps[0]))
+
+
+@register_measure("roughness_growth", kind="float", units="1/step", record=Record(last=0.5, every=None))
+def roughness_growth(run: PointRun) -> float:
+    """growth rate of the depth's RMS roughness over the last half of the run: log(R1/R0)/steps"""
+    return _growth(run, run.record)
+
+
+# ---------------------------------------------------------------------------------------------
+# built-ins from chuteflow.analysis
+
+REGIMES = ("subsonic", "detached", "attached")
+SURFACE_REGIMES = ("stalled", "smooth", "growing", "upstream")
+
+
+@register_measure("regime", kind="str", requires=("flow_regime",), categories=REGIMES)
+def regime(run: PointRun, **options) -> str:
+    """flow regime at the obstacle on the centreline: subsonic, detached or attached (Fig. 4)"""
+    return _analysis("flow_regime")(run.depth, run.solid, **options)
+
+
+@register_measure("standoff", kind="float", units="cells", requires=("standoff",))
+def standoff(run: PointRun, **options) -> float:
+    """distance from the bow shock to the obstacle tip on the centreline (NaN: no shock)"""
+    return _analysis("standoff")(run.depth, run.solid, **options)
+
+
+@register_measure("shock_y", kind="float", units="cells", requires=("shock_position",))
+def shock_y(run: PointRun, **options) -> float:
+    """streamwise position of the bow shock on the centreline (NaN: no shock)"""
+    return _analysis("shock_position")(run.depth, run.solid, **options).shock_y
+
+
+@register_measure("stripe_wavelength", kind="float", units="cells", requires=("stripe_wavelength",))
+def stripe_wavelength(run: PointRun, **options) -> float:
+    """dominant cross-stream wavelength of the depth (streamwise stripes, Fig. 5)"""
+    return _analysis("stripe_wavelength")(run.depth, solid=run.solid, **options)
+
+
+@register_measure("stripe_amplitude", kind="float", units="h.u.", requires=("stripe_amplitude",))
+def stripe_amplitude(run: PointRun, **options) -> float:
+    """amplitude of the dominant cross-stream mode of the depth"""
+    return _analysis("stripe_amplitude")(run.depth, solid=run.solid, **options)
+
+
+def _bump(run: PointRun, record: Record, **options):
+    steps, series = run.series(record)
+    st = _analysis("spacetime_diagram")(series, solid=run.solid)
+    dt = float(steps[1] - steps[0]) if len(steps) > 1 else 1.0
+    return _analysis("bump_velocity")(st, dt=dt, **options)
+
+
+@register_measure("bump_velocity", kind="float", units="cells/step", requires=("bump_velocity", "spacetime_diagram"),
+                  record=Record(last=0.25, every=5))
+def bump_velocity(run: PointRun, **options) -> float:
+    """travel velocity of surface bumps from a space-time diagram of the last quarter (- = upstream)"""
+    return _bump(run, run.record, **options).velocity
+
+
+@register_measure("surface_regime", kind="str", requires=("bump_velocity", "spacetime_diagram"),
+                  record=Record(last=0.5, every=5), categories=SURFACE_REGIMES)
+def surface_regime(run: PointRun, growth: float = 1.25, stationary_tol: float = 0.05, threshold: float = 0.0) -> str:
+    """the Fig. 3 state: stalled, smooth (roughness does not grow), growing bumps, upstream-travelling bumps
+
+    Over the record (the last half, every 5 steps): ``growing`` when the depth's RMS roughness
+    grows by more than the factor ``growth``, ``upstream`` when growing bumps also travel
+    upstream faster than ``stationary_tol`` cells/step.
+    """
+    if stalled(run, threshold=threshold):
+        return "stalled"
+    rec = run.record
+    steps, series = run.series(rec)
+    r = np.array([_plane_rms(d, run.solid) for d in series])
+    grows = bool(r[0] > 0 and r[-1] > growth * r[0]) or bool(r[0] == 0 and r[-1] > 0)
+    if not grows:
+        return "smooth"
+    v = _bump(run, rec, stationary_tol=stationary_tol)
+    return "upstream" if v.direction == "upstream" else "growing"

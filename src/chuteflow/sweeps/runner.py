@@ -1,0 +1,106 @@
+"""Running one point of a sweep, in whatever process the executor chose.
+
+:func:`run_point` never raises for a problem of the point itself: a configuration, state or
+kernel error, or a measure that cannot be computed, gives a ``"failed"`` :class:`PointResult`
+with its error as one line (the measures that could be computed keep their values).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+# the compiled kernel's thread pool (numba's workqueue layer) must not be entered by two
+# threads of one process at once: a Dask worker with several threads runs its points in turn
+_KERNEL_LOCK = threading.Lock()
+
+
+@dataclass
+class PointTask:
+    index: tuple
+    config: dict
+    measures: list
+    fields: tuple = ()
+    label: str = ""
+
+
+@dataclass
+class PointResult:
+    index: tuple
+    status: str
+    values: dict = field(default_factory=dict)
+    fields: dict = field(default_factory=dict)
+    error: str = ""
+    elapsed: float = float("nan")
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{exc.__class__.__name__}: {text}" if text else exc.__class__.__name__
+
+
+def failed_result(task: PointTask, error: str, elapsed: float = float("nan")) -> PointResult:
+    from chuteflow.sweeps.measures import FILL
+
+    return PointResult(task.index, "failed", {m.name: FILL[m.kind] for m in task.measures}, {}, error, elapsed)
+
+
+def run_point(task: PointTask) -> PointResult:
+    """Run one point to its last step and compute its measures (and final fields)."""
+    with _KERNEL_LOCK:
+        t0 = time.perf_counter()
+        try:
+            return _run(task, t0)
+        except Exception as exc:  # the point failed; the sweep goes on
+            return failed_result(task, _one_line(exc), time.perf_counter() - t0)
+
+
+def _run(task: PointTask, t0: float) -> PointResult:
+    from chuteflow.config import load_config
+    from chuteflow.model import Model
+    from chuteflow.sweeps.measures import FILL, PointRun, Snapshot
+
+    config = load_config(task.config)
+    model = Model(config)
+    total = config.run.steps
+    wants: dict[int, bool] = {}  # snapshot step -> keep depth
+    for m in task.measures:
+        if m.record is not None:
+            for s in m.record.steps(total):
+                wants[s] = wants.get(s, False) or m.record.depth
+    snaps: dict[int, Snapshot] = {}
+    diag: dict[str, Any] = {}
+
+    def snap(step):
+        if step in wants:
+            st = model.state
+            snaps[step] = Snapshot(step, st.inflow, st.outflow, st.volume(),
+                                   st.depth() if wants[step] else None)
+
+    current = 0
+    snap(0)
+    for s in sorted({*wants, total}):
+        if s > current:
+            model.step(s - current, diagnostics=diag if s == total else None)
+            current = s
+            snap(s)
+    run = PointRun(model, config, diag, snaps)
+    values, errors = {}, []
+    for m in task.measures:
+        try:
+            values[m.name] = m.compute(run)
+        except Exception as exc:
+            values[m.name] = FILL[m.kind]
+            errors.append(f"measure '{m.name}': {_one_line(exc)}")
+    fields = {}
+    for f in task.fields:
+        if f == "solid":
+            fields[f] = run.solid.copy()
+        else:
+            fields[f] = (run.depth if f == "depth" else run.surface).astype(np.float32)
+    status = "failed" if errors else "done"
+    return PointResult(task.index, status, values, fields, "; ".join(errors), time.perf_counter() - t0)
