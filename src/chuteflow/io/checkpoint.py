@@ -79,7 +79,13 @@ class CheckpointWriter:
         self.path = Path(path)
 
     def open(self, sim) -> None:
-        pass
+        # temporary files of a writer that was killed before its rename are garbage
+        if self.path.parent.is_dir():
+            for stale in self.path.parent.glob(self.path.name + ".*.tmp"):
+                try:
+                    stale.unlink()
+                except OSError:
+                    pass
 
     def write(self, sim, diagnostics) -> None:
         save_checkpoint(sim.state, sim.config, self.path)

@@ -237,8 +237,9 @@ class DatasetWriter:
         except Exception as exc:  # zarr raises several kinds for a non-store
             raise OutputError(f"output '{self.path}' cannot be opened to append: {exc}") from None
         attrs = dict(group.attrs)
+        self._zarr_attrs = attrs
         arrays = {name: group[name] for name in group.array_keys()}
-        dims = {name: tuple(a.attrs.get("_ARRAY_DIMENSIONS", ())) for name, a in arrays.items()}
+        dims = {name: zarr_dims(a) for name, a in arrays.items()}
         if "time" not in arrays or "height" not in arrays:
             raise OutputError(f"output '{self.path}' is not a chuteflow run; choose another --out")
         self._check_compatible(sim, attrs, arrays["height"].shape[1:], set(arrays))
@@ -258,6 +259,10 @@ class DatasetWriter:
         if self.format == "zarr":
             first = self._n == 0 and not self.path.exists()
             ds = snapshot_dataset(sim.model, diagnostics, velocity=self.velocity, flux=self.flux, static=first)
+            if first:
+                self._zarr_attrs = dict(ds.attrs)
+            else:  # an append rewrites the group's attributes: give them again
+                ds.attrs.update(getattr(self, "_zarr_attrs", {}))
             try:
                 if first:
                     ds.to_zarr(self.path, mode="w-", consolidated=False)
@@ -312,6 +317,41 @@ class DatasetWriter:
             self._nc = None
 
 
+def zarr_dims(array) -> tuple:
+    """Dimension names of a zarr array (zarr v3 ``dimension_names`` or v2 ``_ARRAY_DIMENSIONS``)."""
+    names = getattr(getattr(array, "metadata", None), "dimension_names", None)
+    if names:
+        return tuple(names)
+    return tuple(array.attrs.get("_ARRAY_DIMENSIONS", ()))
+
+
+def _open_zarr(p: Path) -> xr.Dataset:
+    """Open a Zarr run; a store whose last append was interrupted (some arrays one snapshot
+    longer than others) is read up to the last snapshot that every array holds."""
+    try:
+        return xr.open_zarr(p, consolidated=False)
+    except ValueError as exc:
+        if "conflicting sizes" not in str(exc):
+            raise
+    import dask.array as da
+    import zarr
+
+    group = zarr.open_group(str(p), mode="r")
+    arrays = {name: group[name] for name in group.array_keys()}
+    timed = {n: zarr_dims(a) for n, a in arrays.items() if zarr_dims(a)[:1] == ("time",)}
+    n = min(arrays[k].shape[0] for k in timed)
+    longer = [k for k in timed if arrays[k].shape[0] > n]
+    ds = xr.open_zarr(p, consolidated=False, drop_variables=longer)
+    for k in longer:
+        attrs = {a: v for a, v in arrays[k].attrs.items() if not a.startswith("_")}
+        var = xr.Variable(timed[k], da.from_zarr(arrays[k])[:n], attrs=attrs)
+        if k == "time":
+            ds = ds.assign_coords(time=var)
+        else:
+            ds[k] = var
+    return ds
+
+
 @dataclass
 class RunResult:
     """What :func:`open_run` gives back: the configuration, the data and the volume budget."""
@@ -346,7 +386,7 @@ def open_run(path: str | Path) -> RunResult:
         raise OutputError(f"run '{p}' does not exist")
     try:
         if output_format(p) == "zarr" or p.is_dir():
-            ds = xr.open_zarr(p, consolidated=False)
+            ds = _open_zarr(p)
         else:
             ds = xr.open_dataset(p, engine="netcdf4")
     except (OSError, ValueError, KeyError) as exc:
