@@ -118,7 +118,7 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
     from chuteflow.analysis.bumps import bump_velocity
     from chuteflow.analysis.roughness import roughness, roughness_growth
 
-    early, every = 120, 2
+    early, every = 120, 1
     settle = 400 if fast else 1200
     window = 300 if fast else 600
     cfg = load_config(name, overrides=list(overrides))
@@ -139,8 +139,12 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
         moved += float(diag["moved"].sum())
     d_end = m.state.depth()
     r_end = roughness(d_end)
+    # growth phase: from the start until the roughness first reaches half its early maximum
+    rsa = np.asarray(rs)
+    half = np.nonzero(rsa >= 0.5 * rsa.max())[0]
+    stop = ts[max(int(half[0]) if half.size else len(ts) - 1, 3)]
     try:
-        growth = roughness_growth(rs, ts, floor=1e-9).rate
+        growth = roughness_growth(rs, ts, stop=stop, floor=1e-9).rate
     except ValueError:
         growth = 0.0
     st = np.array(st)
@@ -169,16 +173,18 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
               "early roughness growth rate > 0, saturated rms >= 0.1 x depth and > 3x that of g0 = 1"),
         Claim("3", "g0 = 3: the bumps are nearly stationary", "|bump velocity| small",
               {"bump_velocity_cells_per_step": _f(b["bump_velocity"]), "grain_speed": _f(b["grain_speed"])},
-              bool(abs(b["bump_velocity"]) <= tol),
-              f"|velocity| <= {tol} cells/step from the space-time diagram of the x-averaged depth"),
+              bool(b["rel_rough"] >= smooth_max and abs(b["bump_velocity"]) <= tol),
+              f"bumps present (rms >= {smooth_max} x depth) and |velocity| <= {tol} cells/step from the space-time "
+              "diagram of the x-averaged depth"),
         Claim("3", "g0 = 5: bumps grow faster", "growth(5) > growth(3)",
               {"growth_rate_g0_5": _f(c["growth"], 5), "growth_rate_g0_3": _f(b["growth"], 5)},
-              bool(c["growth"] > b["growth"] > 0),
+              bool(c["growth"] > b["growth"] > 0 and c["rel_rough"] >= smooth_max),
               "early exponential growth rate of the rms roughness"),
         Claim("3", "g0 = 5: bumps travel upstream", "bump velocity < 0 (-Y)",
               {"bump_velocity_cells_per_step": _f(c["bump_velocity"]), "grain_speed": _f(c["grain_speed"])},
-              bool(c["bump_velocity"] < -tol),
-              f"velocity < -{tol} cells/step (negative = upstream) from the space-time diagram"),
+              bool(c["rel_rough"] >= smooth_max and c["bump_velocity"] < -tol),
+              f"bumps present (rms >= {smooth_max} x depth) and velocity < -{tol} cells/step (negative = upstream) "
+              "from the space-time diagram"),
     ]
     images = {}
     try:
@@ -208,18 +214,49 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
 _FAST4 = ["grid.nx=100", "grid.ny=100", "obstacle.length=20", "obstacle.width=15"]
 
 
-def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None = None):
-    from chuteflow.analysis.shocks import shock_position
+def _front(depth, solid, h0: float, *, rise: float = 0.05, inlet_margin: int = 2, attached_max: float = 2.0) -> dict:
+    """Private shock helper for this model (see docs/reproduction.md, "Fig. 4").
 
+    On the column through the obstacle tip (``chuteflow.analysis.centreline_profile``), the
+    shock is the upstream edge of the disturbed zone: the first row (from the inlet) whose
+    depth exceeds ``(1 + rise) * h0`` with every row from it to the tip disturbed.
+    ``standoff = tip_y - front``. Regime: "subsonic" if the disturbed zone reaches within
+    ``inlet_margin`` rows of the inlet (the obstacle's influence reaches the inflow: no standing
+    shock), "attached" if ``standoff <= attached_max``, else "detached". Also returns the
+    jump over the 3 rows downstream of the front and the mean gradient of the deposit.
+    """
+    from chuteflow.analysis.shocks import centreline_profile
+
+    prof = centreline_profile(depth, solid)
+    tip = int(prof.tip_y)
+    d = prof.depth[:tip]
+    dist = d > (1.0 + rise) * h0
+    k = tip
+    while k > 0 and dist[k - 1]:
+        k -= 1
+    standoff = float(tip - k)
+    if k >= tip:
+        regime, standoff = "attached", 0.0
+    elif k < inlet_margin:
+        regime = "subsonic"
+    elif standoff <= attached_max:
+        regime = "attached"
+    else:
+        regime = "detached"
+    jump = float(d[min(k + 3, tip - 1)] - h0) if k < tip else 0.0
+    grad = float((d[tip - 1] - d[k]) / max(tip - 1 - k, 1)) if k < tip else 0.0
+    return {"regime": regime, "front_y": k, "tip_y": tip, "standoff": standoff, "jump3": jump,
+            "deposit_gradient": grad, "apex_depth": float(d[tip - 1])}
+
+
+def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None = None):
     ov = (_FAST4 if fast else []) + [f"rules.phi={phi}"] + list(overrides)
     cfg = load_config(name, overrides=ov)
     n = steps if steps is not None else (2500 if fast else cfg.run.steps)
     m = Model(cfg)
     m.step(n)
-    d = m.state.depth()
-    h0 = float(cfg.boundary.inflow_depth) if cfg.boundary.top.value == "inflow_depth" else None
-    sp = shock_position(d, m.state.solid, halfwidth=0, upstream_depth=h0)
-    return m, sp
+    h0 = float(cfg.boundary.inflow_depth) if cfg.boundary.top.value == "inflow_depth" else float(cfg.initial.depth)
+    return m, _front(m.state.depth(), m.state.solid, h0)
 
 
 def _thresholds(phis, regimes):
@@ -249,17 +286,18 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
             s = sp
         else:
             _, s = _fig4_run("fig4", p, fast=fast, overrides=overrides)
-        sweep.append((p, s.regime, s.standoff, s.max_rise))
+        sweep.append((p, s["regime"], s["standoff"], s["deposit_gradient"]))
     regimes = [s[1] for s in sweep]
     lo, hi = _thresholds(phis, regimes)
     mp, spp = _fig4_run("fig4_pyramid", phi0, fast=fast, overrides=overrides)
     claims = [
         Claim("4", "at phi = 1.09 the shock is detached from the wedge", "detached bow shock",
-              {"regime": sp.regime, "standoff_cells": _f(sp.standoff, 2), "max_rise_per_cell": _f(sp.max_rise, 3),
+              {"regime": sp["regime"], "standoff_cells": sp["standoff"], "front_row": sp["front_y"],
+               "apex_row": sp["tip_y"], "deposit_gradient": _f(sp["deposit_gradient"], 3),
                "base_slope": _f(m.config.rules.base_slope)},
-              sp.regime == "detached",
-              "centreline depth profile upstream of the apex: an abrupt rise (>= 0.1 x inlet depth per cell) "
-              ">= 2 cells from the apex and more than 2 rows from the inlet (chuteflow.analysis.shock_position)"),
+              sp["regime"] == "detached",
+              "centreline upstream of the apex: the edge of the zone deeper than 1.05 x inlet depth stands more "
+              "than 2 cells from the apex and more than 2 rows from the inlet"),
         Claim("4", "subsonic below phi ~ 1.08, detached above", "threshold 1.08",
               {"first_non_subsonic_phi": lo, "sweep": [[p, r, _f(so, 1)] for p, r, so, _ in sweep]},
               bool(lo is not None and abs(lo - 1.08) <= 0.025),
@@ -269,9 +307,10 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
               bool(hi is not None and abs(hi - 1.13) <= 0.035),
               "lowest swept phi whose regime is attached, within 0.035 of 1.13"),
         Claim("4", "a pyramid gives shocks (Gray et al.)", "shock in front of the pyramid",
-              {"regime": spp.regime, "standoff_cells": _f(spp.standoff, 2), "max_rise_per_cell": _f(spp.max_rise, 3)},
-              spp.regime in ("detached", "attached"),
-              "an abrupt centreline depth rise upstream of the pyramid's corner, not reaching the inlet"),
+              {"regime": spp["regime"], "standoff_cells": spp["standoff"], "jump_3_rows": _f(spp["jump3"], 2)},
+              bool(spp["regime"] in ("detached", "attached") and spp["jump3"] >= 0.2 * mp.config.initial.depth),
+              "a standing front upstream of the pyramid's corner (not reaching the inlet) across which the depth "
+              "rises by >= 20% of the inlet depth within 3 rows"),
     ]
     images = {}
     try:
