@@ -1,0 +1,490 @@
+"""Case studies of the paper's Figs. 5-8: stripes, velocity profiles, chevrons, scales.
+
+Each case runs its preset(s) of :mod:`chuteflow.scenarios.presets_fig5_8`, measures, and returns
+:class:`Claim` objects whose ``holds`` is computed from the measured numbers against thresholds
+fixed here (``THRESHOLDS``), never written by hand. The thresholds, the measurement protocols and
+every calibration choice are documented in ``docs/reproduction.md`` ("Fig. 5" ... "Fig. 8").
+
+Measurements written here (private helpers, because the shared analysis layer has no
+equivalent yet or its equivalent does not fit):
+
+* ``_corr_length``: half-width of the autocorrelation along one axis (stripe anisotropy);
+* ``_spacing_cv``: coefficient of variation of crest-to-crest spacings, row block by row block;
+* ``_velocity_profiles``: mass-weighted mean hop per step and streamwise column (Fig. 5c);
+* ``_ridge_field`` / ``_ridge_tracks``: ridge lines near a wall, fitted by ``x = a + b y``
+  (chevron angle to the wall, orientation, distance from the wall; Figs. 6-7);
+* ``_lattice``: dominant streamwise and cross-stream modes of the surface (Fig. 8).
+
+The stripe spectrum, wavelength and crests/troughs come from :mod:`chuteflow.analysis.stripes`.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+from scipy.ndimage import gaussian_filter
+from scipy.signal import find_peaks
+
+from chuteflow.analysis.stripes import crests_and_troughs, measure_stripes
+from chuteflow.config import load_config
+from chuteflow.model import Model
+from chuteflow.reproduction.base import CaseResult, Claim, register_case
+
+SCALE = float(2**24)
+
+#: every threshold a claim is judged by (docs/reproduction.md gives the reasons)
+THRESHOLDS = dict(
+    stripe_anisotropy=3.0,       # streamwise / cross-stream autocorrelation half-width
+    stripe_power_fraction=0.15,  # share of the cross-stream spectrum within one bin of its peak
+    stripe_spacing_cv=0.35,      # coefficient of variation of crest-to-crest spacings
+    stripe_min_wavelength=4.0,   # cells: below this a "stripe" is grid-scale noise
+    profile_relief=0.2,          # (max - min) / mean of the averaged depth profile: stripes present
+    spanwise_at_extrema=0.25,    # mean |v_x| at the v_y extrema / max |v_x|
+    chevron_threshold=0.1,       # ridge strength (h.u./cell^2) of a ridge point
+    chevron_min_rows=12,         # rows a ridge line must span
+    angle_tolerance_deg=1.0,     # "beside the paper's angles": each within this many degrees
+    lattice_power_fraction=0.3,  # share of power in the dominant streamwise / cross-stream mode
+)
+
+
+# ----------------------------------------------------------------------------- running
+
+def _model(name: str, overrides, extra=()) -> Model:
+    cfg = load_config(name, overrides=list(extra) + list(overrides))
+    return Model(cfg)
+
+
+def _image(path: Path, panels, *, cmap="viridis", dev=False, suptitle=""):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 4.2), squeeze=False)
+    for ax, (title, a) in zip(axes[0], panels):
+        a = np.asarray(a, float)
+        if dev:
+            a = a - np.median(a, axis=1, keepdims=True)
+            lim = max(float(np.percentile(np.abs(a), 99)), 1e-9)
+            im = ax.imshow(a, origin="upper", aspect="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
+        else:
+            im = ax.imshow(a, origin="upper", aspect="auto", cmap=cmap)
+        ax.set_title(title, fontsize=9)
+        ax.set_xlabel("x (cross-stream)")
+        ax.set_ylabel("y (downstream)")
+        fig.colorbar(im, ax=ax, shrink=0.8)
+    if suptitle:
+        fig.suptitle(suptitle, fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+# ----------------------------------------------------------------------------- Fig. 5 helpers
+
+def _corr_length(a: np.ndarray, axis: int) -> float:
+    """Half-width (lag where it first falls below 0.5) of the autocorrelation of ``a`` along
+    ``axis`` (periodic estimate, averaged over the other axis), linearly interpolated."""
+    a = a - a.mean()
+    f = np.fft.fft(a, axis=axis)
+    ac = np.fft.ifft(np.abs(f) ** 2, axis=axis).real.mean(axis=1 - axis)
+    if ac[0] <= 0:
+        return 0.0
+    ac = ac / ac[0]
+    n = ac.size // 2
+    below = np.nonzero(ac[:n] < 0.5)[0]
+    if below.size == 0:
+        return float(n)
+    i = int(below[0])
+    return float(i - 1 + (ac[i - 1] - 0.5) / (ac[i - 1] - ac[i]))
+
+
+def _spacing_cv(d: np.ndarray, block: int = 5, prominence: float = 0.25):
+    """Crest-to-crest spacings of the cross-stream profiles of ``block``-row means (periodic
+    in x; crests: prominence >= ``prominence`` x the profile's range). (mean, cv, count)."""
+    sp = []
+    nx = d.shape[1]
+    for y in range(0, d.shape[0] - block + 1, block):
+        p = d[y:y + block].mean(axis=0)
+        if np.ptp(p) == 0:
+            continue
+        t = np.concatenate([p, p, p])
+        idx, _ = find_peaks(t, prominence=prominence * np.ptp(p))
+        idx = idx[(idx >= nx) & (idx < 2 * nx)]
+        if idx.size >= 2:
+            sp.extend(np.diff(np.concatenate([idx, [idx[0] + nx]])).tolist())
+    sp = np.asarray(sp, float)
+    if sp.size < 2:
+        return float("nan"), float("inf"), int(sp.size)
+    return float(sp.mean()), float(sp.std() / sp.mean()), int(sp.size)
+
+
+def _velocity_profiles(m: Model, steps: int):
+    """Mass-weighted mean hop per step (cells/step) of each streamwise column over ``steps``
+    steps: ``v_x(x) = sum(moved * hop_x) / sum(moved)`` over all rows and steps, likewise
+    ``v_y``; and the depth profile averaged over the same steps."""
+    ny, nx = m.state.shape
+    mass = np.zeros(nx)
+    mx = np.zeros(nx)
+    my = np.zeros(nx)
+    depth = np.zeros(nx)
+    diag: dict = {}
+    for _ in range(steps):
+        m.step(1, diagnostics=diag)
+        mv = diag["moved"] / SCALE
+        mass += mv.sum(axis=0)
+        mx += (mv * diag["hop_x"]).sum(axis=0)
+        my += (mv * diag["hop_y"]).sum(axis=0)
+        depth += m.state.depth().mean(axis=0)
+    safe = np.maximum(mass, 1e-300)
+    return mx / safe, my / safe, depth / steps
+
+
+def _extrema(v: np.ndarray, prominence: float = 0.25):
+    """Sub-cell positions of the minima and maxima of a periodic profile (parabolic vertex)."""
+    n = v.size
+    out = {}
+    for kind, s in (("min", -1.0), ("max", 1.0)):
+        t = np.concatenate([v, v, v]) * s
+        idx, _ = find_peaks(t, prominence=prominence * np.ptp(v))
+        idx = idx[(idx >= n) & (idx < 2 * n)]
+        pos = []
+        for i in idx:
+            l, c, r = t[i - 1], t[i], t[i + 1]
+            den = l - 2 * c + r
+            off = 0.5 * (l - r) / den if den < 0 else 0.0
+            pos.append(((i - n) + float(np.clip(off, -0.5, 0.5))) % n)
+        out[kind] = np.asarray(pos)
+    return out["min"], out["max"]
+
+
+def _interp_periodic(f: np.ndarray, x: np.ndarray) -> np.ndarray:
+    n = f.size
+    i = np.floor(x).astype(int) % n
+    t = x - np.floor(x)
+    return (1 - t) * f[i] + t * f[(i + 1) % n]
+
+
+# ----------------------------------------------------------------------------- Figs. 6-7 helpers
+
+def _ridge_field(depth: np.ndarray, sigma: float = 1.0) -> np.ndarray:
+    """Ridge strength: the positive part of minus the cross-stream second difference of the
+    depth smoothed by a Gaussian of ``sigma`` cells (h.u./cell^2)."""
+    s = gaussian_filter(np.asarray(depth, float), sigma, mode="nearest")
+    lap = np.zeros_like(s)
+    lap[:, 1:-1] = s[:, :-2] + s[:, 2:] - 2 * s[:, 1:-1]
+    return np.maximum(-lap, 0.0)
+
+
+def _ridge_tracks(band: np.ndarray, x_offset: int, *, threshold: float, min_rows: int, max_jump: int = 2):
+    """Ridge lines in a wall band (rows y downstream; column c = distance from the wall -
+    ``x_offset``): per-row ridge maxima above ``threshold`` linked row to row (nearest within
+    ``max_jump`` cells), each track of >= ``min_rows`` rows fitted by ``x = a + b y``.
+
+    ``b < 0``: the line comes closer to the wall downstream, i.e. it leans upstream away from the
+    wall (a Lambda, upstream-pointing chevron arm); ``b > 0``: a V (downstream-pointing) arm.
+    """
+    ny, nb = band.shape
+    open_tracks: list[list[tuple[int, int]]] = []
+    done: list[list[tuple[int, int]]] = []
+    for y in range(ny):
+        r = band[y]
+        peaks = [i for i in range(1, nb - 1) if r[i] > threshold and r[i] >= r[i - 1] and r[i] > r[i + 1]]
+        used: set[int] = set()
+        still = []
+        for tr in open_tracks:
+            ly, lx = tr[-1]
+            cand = [p for p in peaks if abs(p - lx) <= max_jump and p not in used]
+            if cand and y - ly == 1:
+                p = min(cand, key=lambda q: abs(q - lx))
+                used.add(p)
+                tr.append((y, p))
+                still.append(tr)
+            else:
+                done.append(tr)
+        for p in peaks:
+            if p not in used:
+                still.append([(y, p)])
+        open_tracks = still
+    done.extend(open_tracks)
+    out = []
+    for tr in done:
+        if len(tr) < min_rows:
+            continue
+        ys = np.array([t[0] for t in tr], float)
+        xs = np.array([t[1] for t in tr], float) + x_offset
+        b, a = np.polyfit(ys, xs, 1)
+        strength = float(np.mean([band[t[0], t[1]] for t in tr]))
+        out.append(dict(y0=int(ys[0]), y1=int(ys[-1]), rows=len(tr), slope=float(b),
+                        angle=float(np.degrees(np.arctan(abs(b)))), lam=bool(b < 0),
+                        distance=float(xs.mean()), strength=strength, weight=strength * len(tr)))
+    return out
+
+
+def _chevrons(depth: np.ndarray, cfg, *, edge_rows: int = 5):
+    """Ridge tracks near both walls (the right wall mirrored), in the band from just outside
+    the notches' imprint (``notch_width + 3`` cells from the wall) to a quarter of the width."""
+    x0 = int(cfg.initial.notch_width) + 3
+    x1 = max(x0 + 4, cfg.grid.nx // 4)
+    r = _ridge_field(depth)[edge_rows:-edge_rows]
+    tracks = {}
+    for side, f in (("left", r), ("right", r[:, ::-1])):
+        tracks[side] = _ridge_tracks(f[:, x0:x1 + 1], x0, threshold=THRESHOLDS["chevron_threshold"],
+                                     min_rows=THRESHOLDS["chevron_min_rows"])
+    return tracks
+
+
+def _dominant(tracks: dict):
+    """The most prominent ridge line (largest strength x rows) over both walls, or None."""
+    allt = [dict(t, side=s) for s, ts in tracks.items() for t in ts]
+    return max(allt, key=lambda t: t["weight"]) if allt else None
+
+
+# ----------------------------------------------------------------------------- Fig. 8 helper
+
+def _lattice(depth: np.ndarray, *, periodic_x: bool, edge_rows: int = 5):
+    """Dominant cross-stream and streamwise modes of the surface pattern.
+
+    The depth field (interior rows) minus each row's mean is analysed by
+    :func:`measure_stripes` along x (no window if x is periodic, else Hann) and, transposed,
+    along y with a Hann window after removing each column's linear trend. Returns both
+    wavelengths and power fractions.
+    """
+    d = np.asarray(depth, float)[edge_rows:-edge_rows]
+    d = d - d.mean(axis=1, keepdims=True)
+    cross = measure_stripes(d, window=None if periodic_x else "hann", min_wavelength=3.0,
+                            max_wavelength=d.shape[1] / 2)
+    y = np.arange(d.shape[0], dtype=float)
+    coef = np.polyfit(y, d, 1)
+    dt = (d - (coef[0][None, :] * y[:, None] + coef[1][None, :])).T
+    stream = measure_stripes(dt, window="hann", min_wavelength=3.0, max_wavelength=d.shape[0] / 2)
+    return cross, stream
+
+
+# ----------------------------------------------------------------------------- the cases
+
+@register_case("5", "Streamwise stripes and velocity profiles on a rough chute")
+def run_fig5(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir)
+    T = THRESHOLDS
+    # Fig. 5b (both modes run the caption's size: 141 x 100 x 1500 is ~2e7 cell-updates)
+    m = _model("fig5b", overrides)
+    m.step(m.config.run.steps)
+    d = m.state.depth()
+    ny, nx = d.shape
+    rows = slice(ny // 2, ny - 3)          # the downstream half, away from the outlet row
+    sub = d[rows]
+    st = measure_stripes(d, rows=rows)
+    ly, lx = _corr_length(sub, 0), _corr_length(sub, 1)
+    aniso = ly / lx if lx > 0 else float("inf")
+    spacing, cv, nsp = _spacing_cv(sub)
+    streamwise = aniso >= T["stripe_anisotropy"] and st.amplitude > 0
+    regular = (st.power_fraction >= T["stripe_power_fraction"] and cv <= T["stripe_spacing_cv"]
+               and st.wavelength >= T["stripe_min_wavelength"])
+    claims = [
+        Claim("5", "streamwise stripes: the pattern is elongated downstream",
+              "straight streamwise stripes (Fig. 5b)",
+              {"anisotropy": round(aniso, 2), "corr_len_y": round(ly, 2), "corr_len_x": round(lx, 2)},
+              bool(streamwise),
+              f"ratio of the autocorrelation half-widths along y and x over the downstream half; holds if >= {T['stripe_anisotropy']}"),
+        Claim("5", "the stripes are regularly spaced", "regularly spaced stripes (Fig. 5b)",
+              {"wavelength": round(st.wavelength, 2), "n_stripes": round(st.n_stripes, 2),
+               "power_fraction": round(st.power_fraction, 3), "mean_spacing": round(spacing, 2),
+               "spacing_cv": round(cv, 3), "n_spacings": nsp, "amplitude": round(st.amplitude, 2)},
+              bool(regular),
+              f"cross-stream spectrum peak share >= {T['stripe_power_fraction']}, crest-spacing CV <= {T['stripe_spacing_cv']}, wavelength >= {T['stripe_min_wavelength']} cells"),
+    ]
+    # Fig. 5c: velocity profiles on 75 x 75, averaged over the last 500 of 2000 steps
+    mc = _model("fig5c", overrides)
+    total = mc.config.run.steps
+    avg = min(500, total)
+    mc.step(total - avg)
+    vx, vy, prof = _velocity_profiles(mc, avg)
+    relief = float(np.ptp(prof) / prof.mean()) if prof.mean() > 0 else 0.0
+    ct = crests_and_troughs(prof, periodic=True, prominence=0.25)
+    striped = relief >= T["profile_relief"] and ct.crests.size > 0 and ct.troughs.size > 0
+    if striped:
+        v_crest, v_trough = float(vy[ct.crests].mean()), float(vy[ct.troughs].mean())
+    else:
+        v_crest = v_trough = float("nan")
+    slower = bool(striped and v_crest < v_trough)
+    vmin, vmax = _extrema(vy)
+    ext = np.concatenate([vmin, vmax])
+    scale = float(np.abs(vx).max())
+    if striped and ext.size and scale > 0:
+        at_ext = float(np.abs(_interp_periodic(vx, ext)).mean() / scale)
+    else:
+        at_ext = float("nan")
+    vanishes = bool(striped and at_ext <= T["spanwise_at_extrema"])
+    grad = (np.roll(prof, -1) - np.roll(prof, 1)) / 2
+    toward = float(np.corrcoef(vx, grad)[0, 1]) if np.std(vx) > 0 and np.std(grad) > 0 else 0.0
+    claims += [
+        Claim("5", "streamwise velocity lower on crests than in troughs",
+              "slowest in the crests, fastest in the troughs (Fig. 5c)",
+              {"v_y_crests": round(v_crest, 4), "v_y_troughs": round(v_trough, 4),
+               "n_crests": int(ct.crests.size), "n_troughs": int(ct.troughs.size), "relief": round(relief, 3)},
+              slower,
+              f"mass-weighted mean hop per step of each column, last {avg} of {total} steps; crests/troughs of the averaged depth profile, which must show stripes (relief >= {T['profile_relief']})"),
+        Claim("5", "spanwise velocity near zero at the streamwise-velocity extrema",
+              "spanwise velocity vanishes at the extrema of the streamwise velocity (Fig. 5c)",
+              {"mean_abs_vx_at_extrema_over_max": round(at_ext, 3), "n_extrema": int(ext.size),
+               "max_abs_vx": round(scale, 4)},
+              vanishes,
+              f"|v_x| interpolated at the sub-cell extrema of v_y, over max |v_x|; holds if <= {T['spanwise_at_extrema']} (and stripes present)"),
+        Claim("5", "spanwise flow runs toward the crests (reversed against experiment)",
+              "material is conveyed to the crests in the CA, reversed against experiment",
+              {"corr_vx_depth_gradient": round(toward, 3)},
+              bool(striped and toward > 0.5),
+              "correlation of v_x with the cross-stream depth gradient; > 0.5: toward the crests"),
+    ]
+    images = {
+        "Fig. 5b: depth after 1500 steps (141 x 100, phi 1.01, delta 10)": _image(out_dir / "fig5b_depth.png", [("depth", d)]),
+    }
+    images["Fig. 5c: velocity profiles across the stripes"] = _profiles_image(out_dir / "fig5c_profiles.png", prof, vx, vy, ct)
+    notes = (f"base slope {m.config.rules.base_slope:.4f} (phi {m.config.rules.phi}); "
+             f"rough rule '{m.config.rules.rough_rule.value}', rough bottom {m.config.rules.rough_bottom}")
+    return CaseResult("5", "Streamwise stripes and velocity profiles on a rough chute", claims, images, notes,
+                      time.perf_counter() - t0)
+
+
+def _profiles_image(path: Path, prof, vx, vy, ct):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    x = np.arange(prof.size)
+    fig, ax = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
+    ax[0].plot(x, prof, "k-")
+    ax[0].set_ylabel("depth")
+    ax[1].plot(x, vy, "b-")
+    ax[1].set_ylabel("v_y (cells/step)")
+    ax[2].plot(x, vx, "r-")
+    ax[2].axhline(0, color="0.5", lw=0.5)
+    ax[2].set_ylabel("v_x (cells/step)")
+    ax[2].set_xlabel("x (cross-stream)")
+    for a in ax:
+        for c in ct.crests:
+            a.axvline(c, color="g", lw=0.6)
+        for t in ct.troughs:
+            a.axvline(t, color="g", lw=0.6, ls="--")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=80)
+    plt.close(fig)
+    return path
+
+
+def _track_summary(t):
+    if t is None:
+        return None
+    return {k: (round(v, 2) if isinstance(v, float) else v) for k, v in t.items() if k != "weight"}
+
+
+@register_case("6", "Upstream-pointing chevrons near no-slip walls")
+def run_fig6(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir)
+    m = _model("fig6", overrides)
+    cfg = m.config
+    caption_steps = cfg.run.steps
+    late = 4 * caption_steps
+    claims = []
+    panels = []
+    for steps in (caption_steps, late):
+        m.step(steps - m.state.step)
+        d = m.state.depth()
+        tr = _chevrons(d, cfg)
+        dom = _dominant(tr)
+        n_lam = {s: sum(t["lam"] for t in ts) for s, ts in tr.items()}
+        n_v = {s: sum(not t["lam"] for t in ts) for s, ts in tr.items()}
+        # Lambda on both walls: the most prominent line near each wall leans upstream away from it
+        per_wall = {s: (max(ts, key=lambda t: t["weight"]) if ts else None) for s, ts in tr.items()}
+        holds = all(t is not None and t["lam"] for t in per_wall.values())
+        what = "the caption's" if steps == caption_steps else "a later"
+        claims.append(Claim(
+            "6", f"upstream-pointing (Lambda) chevrons near both walls at {what} {steps} steps",
+            "Lambda-shaped chevrons near the walls after 500 iterations (Fig. 6b)",
+            {"lambda_lines": n_lam, "v_lines": n_v,
+             "left": _track_summary(per_wall["left"]), "right": _track_summary(per_wall["right"])},
+            bool(holds),
+            "ridge lines in the band notch_width+3 .. nx/4 from each wall; the most prominent line near each wall must lean upstream away from the wall"))
+        panels.append((f"{steps} steps", d[:, : cfg.grid.nx // 4]))
+    images = {"Fig. 6: depth minus row median near the left wall": _image(out_dir / "fig6_chevrons.png", panels, dev=True)}
+    notes = f"base slope {cfg.rules.base_slope:.4f} (phi {cfg.rules.phi}); inlet {cfg.boundary.top.value}"
+    return CaseResult("6", "Upstream-pointing chevrons near no-slip walls", claims, images, notes, time.perf_counter() - t0)
+
+
+PAPER_ANGLES = (9.5, 6.0, 2.8)
+
+
+@register_case("7", "Chevron angle and distance from the wall over time")
+def run_fig7(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir)
+    m = _model("fig7", overrides)
+    cfg = m.config
+    snaps = sorted(cfg.run.output_steps) or [cfg.run.steps]
+    rows = []
+    panels = []
+    for s in snaps:
+        m.step(s - m.state.step)
+        d = m.state.depth()
+        dom = _dominant(_chevrons(d, cfg))
+        rows.append(dom)
+        panels.append((f"{s} steps", d[:, : cfg.grid.nx // 4]))
+    ang = [t["angle"] if t else float("nan") for t in rows]
+    dist = [t["distance"] if t else float("nan") for t in rows]
+    lam = [bool(t and t["lam"]) for t in rows]
+    found = all(t is not None for t in rows)
+    dec = found and all(a > b for a, b in zip(ang, ang[1:]))
+    inc = found and all(a < b for a, b in zip(dist, dist[1:]))
+    tol = THRESHOLDS["angle_tolerance_deg"]
+    near = found and len(ang) == len(PAPER_ANGLES) and all(abs(a - p) <= tol for a, p in zip(ang, PAPER_ANGLES))
+    meas = {"steps": snaps, "angle_deg": [round(a, 2) for a in ang], "distance_cells": [round(x, 2) for x in dist],
+            "lambda": lam}
+    claims = [
+        Claim("7", "the chevron angle to the wall decreases over time",
+              "9.5, 6.0, 2.8 deg at 7,500, 12,300, 17,300 steps", meas, bool(dec),
+              "the most prominent ridge line near the walls at each snapshot; |angle| must fall strictly"),
+        Claim("7", "the chevron's distance from the wall grows over time",
+              "the distance between chevron and wall increases", meas, bool(inc),
+              "mean distance from the wall of the same line; must grow strictly"),
+        Claim("7", "the measured angles are beside the paper's", "9.5, 6.0, 2.8 (+-0.3) deg",
+              meas, bool(near), f"each within {tol} deg of the paper's value"),
+    ]
+    images = {"Fig. 7: depth minus row median near the left wall at the three snapshots":
+              _image(out_dir / "fig7_snapshots.png", panels, dev=True)}
+    notes = f"base slope {cfg.rules.base_slope:.4f} (phi {cfg.rules.phi}); inlet {cfg.boundary.top.value}"
+    return CaseResult("7", "Chevron angle and distance from the wall over time", claims, images, notes,
+                      time.perf_counter() - t0)
+
+
+@register_case("8", "Scales: a pattern on a streamwise and a cross-stream lattice")
+def run_fig8(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
+    t0 = time.perf_counter()
+    out_dir = Path(out_dir)
+    m = _model("fig8", overrides)
+    cfg = m.config
+    m.step(cfg.run.steps)
+    d = m.state.depth()
+    periodic = cfg.boundary.left.value == "periodic"
+    cross, stream = _lattice(d, periodic_x=periodic)
+    T = THRESHOLDS["lattice_power_fraction"]
+    meas = {"cross_wavelength": round(cross.wavelength, 2), "cross_power_fraction": round(cross.power_fraction, 3),
+            "stream_wavelength": round(stream.wavelength, 2), "stream_power_fraction": round(stream.power_fraction, 3),
+            "cross_amplitude": round(cross.amplitude, 3), "stream_amplitude": round(stream.amplitude, 3),
+            "relief": round(float(np.ptp(d[5:-5]) / max(d[5:-5].mean(), 1e-12)), 3)}
+    holds = cross.power_fraction >= T and stream.power_fraction >= T
+    claims = [Claim("8", "the pattern is ordered on a streamwise and a cross-stream lattice",
+                    "scales aligned in both a streamwise and a cross-stream lattice (Fig. 8)", meas, bool(holds),
+                    f"dominant cross-stream and streamwise modes each hold >= {T} of their spectrum (wavelengths 3 .. n/2)")]
+    images = {"Fig. 8: depth": _image(out_dir / "fig8_depth.png", [("depth", d), ("minus row median", d - np.median(d, axis=1, keepdims=True))])}
+    notes = f"base slope {cfg.rules.base_slope:.4f} (phi {cfg.rules.phi})"
+    return CaseResult("8", "Scales: a pattern on a streamwise and a cross-stream lattice", claims, images, notes,
+                      time.perf_counter() - t0)

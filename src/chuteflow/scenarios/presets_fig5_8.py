@@ -1,0 +1,70 @@
+"""Presets of the paper's Figs. 5-8: each a caption written as a base setup plus overrides.
+
+Grid sizes: the paper writes the surface as ``Z(X, Y)`` with ``Z_{i,j}`` at ``(X_i, Y_j)``, X
+cross-stream and Y streamwise, so an "A by B grid" is read as A points in X (``nx``,
+cross-stream) by B points in Y (``ny``, streamwise): Fig. 5b is 141 wide and 100 long, Fig. 6 is
+310 wide and 200 long.
+
+Calibration choices and departures from the captions are recorded in ``docs/reproduction.md``
+("Fig. 5" ... "Fig. 8").
+"""
+
+from chuteflow.scenarios import register
+
+# Fig. 5b: a rough chute without sidewalls (section 3.2): periodic in X, fed at the top with the
+# chute's constant inlet depth of 10, free outflow; rough-bottom rule on, strong noise delta 10.
+# The rough-bottom reading is "reverse" (Eq. 1a's signed slope negated): the "mirror" reading
+# gives grid-scale (2-3 cell) stripes and upstream transport (docs/reproduction.md, Fig. 5).
+register(
+    "fig5b", figure="5", base="chute",
+    description="Fig. 5b: rough chute without sidewalls, 141 (X) by 100 (Y), phi 1.01, delta 10: streamwise stripes",
+    grid={"nx": 141, "ny": 100},
+    rules={"phi": 1.01, "incline": "base", "delta": 10.0, "rough_bottom": True, "rough_rule": "reverse"},
+    boundary={"left": "periodic", "right": "periodic"},
+    run={"steps": 1500},
+)
+
+# Fig. 5c: the velocity profiles, on a 75 x 75 chute for 2000 steps, averaged over the last 500.
+register(
+    "fig5c", figure="5", base="fig5b",
+    description="Fig. 5c: velocity profiles across the stripes, 75x75, 2000 steps (average over the last 500)",
+    grid={"nx": 75, "ny": 75},
+    run={"steps": 2000},
+)
+
+# Fig. 6: smooth chute with no-slip sidewalls, bed depth 50 with three reduced-height sections
+# along each wall, phi 1.05, no diffusion, 310 (X) by 200 (Y), 500 steps. "The inlet boundary
+# condition was set to a constant height of 10" is read as a constant inlet head: the inlet
+# ghost row 10 above the surface of row 0 (inflow_gradient 10, the continual inflow of
+# section 2.3); the literal reading (inflow_height 10 above the base) starves a bed of depth 50,
+# which then drains and stalls (docs/reproduction.md, Fig. 6).
+register(
+    "fig6", figure="6", base="chute",
+    description="Fig. 6: smooth chute, no-slip walls, bed depth 50 with three notches per wall, phi 1.05: chevrons",
+    grid={"nx": 310, "ny": 200},
+    rules={"phi": 1.05, "incline": "base", "delta": 0.0},
+    boundary={"left": "no_slip", "right": "no_slip", "top": "inflow_gradient", "inflow_gradient": 10.0},
+    initial={"kind": "flat", "depth": 50.0, "wall_notches": 3, "notch_length": 20, "notch_width": 5,
+             "notch_depth": 25.0},
+    run={"steps": 500},
+)
+
+# Fig. 7: the same chute at phi 1.01, snapshots at 7,500, 12,300 and 17,300 steps.
+register(
+    "fig7", figure="7", base="fig6",
+    description="Fig. 7: the Fig. 6 chute at phi 1.01; snapshots at 7,500, 12,300 and 17,300 steps",
+    rules={"phi": 1.01},
+    run={"steps": 17300, "output_steps": [7500, 12300, 17300]},
+)
+
+# Fig. 8: "scales" at a high inclination: 75 x 75, phi 1.16, no diffusion. The caption gives no
+# boundaries; the chute of Fig. 4 (constant inlet depth 10, free outflow) without the wedge,
+# periodic in X (no sidewalls), is used.
+register(
+    "fig8", figure="8", base="chute",
+    description="Fig. 8: 75x75 chute at phi 1.16, no diffusion: 'scales' on a streamwise and cross-stream lattice",
+    grid={"nx": 75, "ny": 75},
+    rules={"phi": 1.16, "incline": "base", "delta": 0.0},
+    boundary={"left": "periodic", "right": "periodic"},
+    run={"steps": 2000},
+)
