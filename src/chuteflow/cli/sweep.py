@@ -13,9 +13,9 @@ from chuteflow.errors import ChuteflowError
 
 
 def _list_measures() -> None:
-    from chuteflow.sweeps import measures
+    from chuteflow.sweeps import registered_measures
 
-    ms = measures()
+    ms = registered_measures()
     width = max(len(n) for n in ms)
     for name in sorted(ms):
         m = ms[name]

@@ -43,7 +43,7 @@ Modules: :mod:`.spec` (axes, points, seeds), :mod:`.measures` (the registry), :m
 
 from chuteflow.sweeps.core import SweepWarning, summary, sweep
 from chuteflow.sweeps.executors import DaskExecutor, Executor, LocalExecutor, SerialExecutor, make_executor
-from chuteflow.sweeps.measures import (Measure, PointRun, Record, default_measures, get_measure, measures,
+from chuteflow.sweeps.measures import (Measure, PointRun, Record, default_measures, get_measure, registered_measures,
                                        register_measure, resolve_measures)
 from chuteflow.sweeps.runner import PointResult, PointTask, run_point
 from chuteflow.sweeps.spec import Axis, Point, SweepSpec, make_axis, parse_vary, point_seed
@@ -60,7 +60,7 @@ def plot_sweep(*args, **kwargs):
 __all__ = [
     "sweep", "open_sweep", "sweep_info", "is_sweep_store", "plot_sweep", "summary", "SweepWarning",
     "Axis", "Point", "SweepSpec", "make_axis", "parse_vary", "point_seed",
-    "Measure", "Record", "PointRun", "register_measure", "measures", "get_measure", "default_measures",
+    "Measure", "Record", "PointRun", "register_measure", "registered_measures", "get_measure", "default_measures",
     "resolve_measures", "PointTask", "PointResult", "run_point",
     "Executor", "SerialExecutor", "LocalExecutor", "DaskExecutor", "make_executor",
 ]

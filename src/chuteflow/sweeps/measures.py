@@ -214,7 +214,7 @@ def register_measure(name: str, func: Callable | None = None, *, kind: str = "fl
     return deco(func) if func is not None else deco
 
 
-def measures() -> dict[str, Measure]:
+def registered_measures() -> dict[str, Measure]:
     """The registered measures by name."""
     return dict(_REGISTRY)
 

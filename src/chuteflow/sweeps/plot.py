@@ -126,7 +126,8 @@ def plot_sweep(source, out=None, *, measure: str | None = None, x: str | None = 
 def _order(da, labels) -> list[str]:
     cats = list(da.attrs.get("categories", []) or [])
     seen = [str(v) for v in dict.fromkeys(labels.ravel().tolist())]
-    out = [c for c in cats if c in seen] + [c for c in seen if c not in cats and c not in _SPECIAL]
+    # every declared category keeps its place (and colour) even where absent
+    out = cats + [c for c in seen if c not in cats and c not in _SPECIAL]
     out += [c for c in _SPECIAL if c in seen]
     return out
 
@@ -174,6 +175,8 @@ def _own_categorical(vals, labs, ys, order, colors, xlabel, ylabel, title, ax):
     yv = np.zeros(len(vals)) if ys is None else np.asarray(ys, float)
     for k in order:
         m = np.array([lab == k for lab in labs])
+        if not m.any():
+            continue
         ax.scatter(xv[m], yv[m], s=70, color=colors.get(k, palette(codes[k] % 10)), label=k,
                    edgecolor="black", linewidth=0.5)
     if not np.issubdtype(np.asarray(vals).dtype, np.number):
