@@ -356,11 +356,14 @@ def _settle_ties(Zu, Zc, Zd, sxb, syb, s1, lo, hi, key, base):
 
 
 @njit(**_OPTS)
-def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, s2, lo, hi, key, base,
-              alpha, beta, keep, delta, body, rounding, stall_reset):
+def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, tgt, s2, lo, hi, key, base,
+              alpha, beta, keep, delta, body, rounding, stall_reset, j, rlo, rhi, M, noise):
     """Eqs. (2)-(4) for the interior cells [lo, hi) of a row: velocity memory in place, amounts
-    and hops into the row buffers (a cell that moves nothing gets a zero hop)."""
-    noise = delta > 0.0
+    and hops into the row buffers (a cell that moves nothing gets a zero hop), and the flat
+    index in the ring of where each lands when that is a plain hop onto rows [rlo, rhi) inside
+    the grid (-1: rare path). ``noise`` and ``rounding`` are compile-time constants at the call
+    sites (one specialised loop each)."""
+    nx = Zc.shape[0]
     for i in range(lo, hi):
         gx = (s2 * sxb[i]) * INV_SCALE
         gy = syb[i] * INV_SCALE + body
@@ -379,22 +382,28 @@ def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, s2, lo, hi, key, base,
         amt = mat if a >= mat else int(a)
         move = ((kx != 0) | (ky != 0)) & (mat > 0) & (amt > 0)
         amt = amt if move else 0
-        if stall_reset != 0 and not move:
-            wx = 0.0
-            wy = 0.0
+        reset = (stall_reset != 0) & (not move)
+        wx = 0.0 if reset else wx
+        wy = 0.0 if reset else wy
         vxr[i] = wx
         vyr[i] = wy
         qb[i] = amt
-        kxb[i] = kx if move else 0
-        kyb[i] = ky if move else 0
+        kx = kx if move else 0
+        ky = ky if move else 0
+        kxb[i] = kx
+        kyb[i] = ky
+        ty = j + ky
+        tx = i + kx
+        ok = (ty >= rlo) & (ty < rhi) & (tx >= 0) & (tx < nx)
+        tgt[i] = ((ty & M) * nx + tx) if ok else -1
 
 
 @njit(**_OPTS)
-def _emit_row(j, Z, B, solid, vx, vy, rowsolid, qb, kxb, kyb, sxb, syb, step, key, fp, ip):
-    """Fill the row buffers q, kx, ky of row j and update its velocity memory."""
+def _emit_row(j, Z, B, solid, vx, vy, clean, qb, kxb, kyb, sxb, syb, tgt, step, key, fp, ip,
+              rlo, rhi, M):
+    """Fill the row buffers q, kx, ky (and, for a ``clean`` row, the ring targets) of row j and
+    update its velocity memory. Clean: an inner row, no solid cell within the hop window."""
     ny, nx = Z.shape
-    clean = (0 < j < ny - 1 and nx >= 3 and rowsolid[j - 1] == 0 and rowsolid[j] == 0
-             and rowsolid[j + 1] == 0)
     if not clean:
         for i in range(nx):
             a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
@@ -410,14 +419,28 @@ def _emit_row(j, Z, B, solid, vx, vy, rowsolid, qb, kxb, kyb, sxb, syb, step, ke
     ties = _slopes(Zu, Zc, Zd, sxb, syb, s1, 1, nx - 1)
     if ties > 0:
         _settle_ties(Zu, Zc, Zd, sxb, syb, s1, 1, nx - 1, key, base)
-    _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, s2, 1, nx - 1, key, base,
-              fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA], fp[F_BODY], ip[I_ROUNDING],
-              ip[I_STALL_RESET])
+    alpha, beta, keep, delta, body = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA], fp[F_BODY]
+    stall = ip[I_STALL_RESET]
+    if delta > 0.0:
+        if ip[I_ROUNDING] == 0:
+            _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
+                      alpha, beta, keep, delta, body, 0, stall, j, rlo, rhi, M, True)
+        else:
+            _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
+                      alpha, beta, keep, delta, body, 1, stall, j, rlo, rhi, M, True)
+    else:
+        if ip[I_ROUNDING] == 0:
+            _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
+                      alpha, beta, keep, delta, body, 0, stall, j, rlo, rhi, M, False)
+        else:
+            _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
+                      alpha, beta, keep, delta, body, 1, stall, j, rlo, rhi, M, False)
     for i in (0, nx - 1):
         a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
         qb[i] = a
         kxb[i] = kx
         kyb[i] = ky
+        tgt[i] = -1
 
 
 @njit(**_OPTS)
@@ -461,48 +484,65 @@ def _finish_row(r, Z, ring, H, j0, j1, L, M):
 
 
 @njit(**_OPTS)
-def _band(j0, j1, Z, B, solid, vx, vy, rowsolid, ring, H, S, touched, qb, kxb, kyb, sxb, syb,
+def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, kyb, sxb, syb, tgt,
           L, step, key, fp, ip, want, dq, dkx, dky):
-    """One step of the rows [j0, j1); returns (outflow, number of spilled deposits)."""
+    """One step of the rows [j0, j1); returns (outflow, number of spilled deposits).
+
+    ``solidcum[r]`` counts the rows before r holding a solid cell."""
     ny, nx = Z.shape
     M = ring.shape[0] - 1
+    ringf = ring.reshape(-1)
     left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
     out = 0
     far = 0
     for j in range(j0, j1):
-        _emit_row(j, Z, B, solid, vx, vy, rowsolid, qb, kxb, kyb, sxb, syb, step, key, fp, ip)
+        # the rows [lo, hi) a hop from row j may reach through the ring
+        lo = j - L if j - L > j0 else j0
+        hi = j + L + 1 if j + L + 1 < j1 else j1
+        wsolid = solidcum[hi] - solidcum[lo] != 0
+        clean = (0 < j < ny - 1 and nx >= 3 and not wsolid
+                 and solidcum[j + 2] - solidcum[j - 1] == 0)
+        _emit_row(j, Z, B, solid, vx, vy, clean, qb, kxb, kyb, sxb, syb, tgt, step, key, fp, ip,
+                  lo, hi, M)
         if want:
             for i in range(nx):
                 dq[j, i] = qb[i]
                 dkx[j, i] = kxb[i]
                 dky[j, i] = kyb[i]
-        # the window rows [j - L, j + L] of this band: any solid cell among them?
-        lo = j - L if j - L > j0 else j0
-        hi = j + L + 1 if j + L + 1 < j1 else j1
-        wsolid = False
-        for r in range(lo, hi):
-            if rowsolid[r] != 0:
-                wsolid = True
         own = ring[j & M]
         for i in range(nx):
             own[i] -= qb[i]
-        for i in range(nx):
-            a = qb[i]
-            ky = kyb[i]
-            kx = kxb[i]
-            ty = j + ky
-            tx = i + kx
-            ok = (ty >= lo) & (ty < hi) & (tx >= 0) & (tx < nx)
-            if ok and wsolid:
-                ok = not solid[ty, tx]
-            if ok:
-                ring[ty & M, tx] += a
-            elif a != 0:
-                t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom)
-                if t < 0:
-                    out += a
+        if clean:
+            for i in range(nx):
+                t = tgt[i]
+                if t >= 0:
+                    ringf[t] += qb[i]
                 else:
-                    far += _deposit_far(t, j, a, Z, ring, H, S, touched, j0, j1, L, M)
+                    a = qb[i]
+                    if a != 0:
+                        t = _land(j, i, kyb[i], kxb[i], solid, ny, nx, left, right, top, bottom)
+                        if t < 0:
+                            out += a
+                        else:
+                            far += _deposit_far(t, j, a, Z, ring, H, S, touched, j0, j1, L, M)
+        else:
+            for i in range(nx):
+                a = qb[i]
+                ky = kyb[i]
+                kx = kxb[i]
+                ty = j + ky
+                tx = i + kx
+                ok = (ty >= lo) & (ty < hi) & (tx >= 0) & (tx < nx)
+                if ok and wsolid:
+                    ok = not solid[ty, tx]
+                if ok:
+                    ring[ty & M, tx] += a
+                elif a != 0:
+                    t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom)
+                    if t < 0:
+                        out += a
+                    else:
+                        far += _deposit_far(t, j, a, Z, ring, H, S, touched, j0, j1, L, M)
         r = j - L
         if r >= j0:
             _finish_row(r, Z, ring, H, j0, j1, L, M)
@@ -593,8 +633,8 @@ def _merge(Z, bands, H, S, touched, qin, tin, L):
 
 
 @njit(parallel=True, **_OPTS)
-def _run_parallel(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, rowsolid, ring, H,
-                  S, touched, qb, kxb, kyb, sxb, syb, qin, tin, want, dq, dkx, dky, stats):
+def _run_parallel(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum, ring, H,
+                  S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats):
     nb = bands.shape[0] - 1
     outb = np.zeros(nb, dtype=np.int64)
     farb = np.zeros(nb, dtype=np.int64)
@@ -608,8 +648,8 @@ def _run_parallel(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, row
         last = want and s == nsteps - 1
         inflow += _inlet(Z, B, solid, vin, fp, ip, qin, tin)
         for b in prange(nb):
-            o, f = _band(bands[b], bands[b + 1], Z, B, solid, vx, vy, rowsolid, ring[b], H[b], S,
-                         touched, qb[b], kxb[b], kyb[b], sxb[b], syb[b], L, step, key, fp, ip,
+            o, f = _band(bands[b], bands[b + 1], Z, B, solid, vx, vy, solidcum, ring[b], H[b], S,
+                         touched, qb[b], kxb[b], kyb[b], sxb[b], syb[b], tgt[b], L, step, key, fp, ip,
                          last, dq, dkx, dky)
             outb[b] = o
             farb[b] = f
@@ -622,8 +662,8 @@ def _run_parallel(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, row
 
 
 @njit(**_OPTS)
-def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, rowsolid, ring, H,
-                S, touched, qb, kxb, kyb, sxb, syb, qin, tin, want, dq, dkx, dky, stats):
+def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum, ring, H,
+                S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats):
     nb = bands.shape[0] - 1
     inflow = 0
     out = 0
@@ -635,8 +675,8 @@ def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, rowso
         last = want and s == nsteps - 1
         inflow += _inlet(Z, B, solid, vin, fp, ip, qin, tin)
         for b in range(nb):
-            o, f = _band(bands[b], bands[b + 1], Z, B, solid, vx, vy, rowsolid, ring[b], H[b], S,
-                         touched, qb[b], kxb[b], kyb[b], sxb[b], syb[b], L, step, key, fp, ip,
+            o, f = _band(bands[b], bands[b + 1], Z, B, solid, vx, vy, solidcum, ring[b], H[b], S,
+                         touched, qb[b], kxb[b], kyb[b], sxb[b], syb[b], tgt[b], L, step, key, fp, ip,
                          last, dq, dkx, dky)
             out += o
             far += f
@@ -656,11 +696,12 @@ def _bands(ny: int, nb: int, L: int) -> np.ndarray:
 
 
 def held_bytes(ny: int, nx: int, nbands: int, window: int = _WINDOWS[0]) -> int:
-    """Bytes the kernel allocates for one call beyond the state (the spill array is virtual
-    memory: only the rows that spilled deposits land on become resident)."""
-    W = 1 << int(2 * window + 1 - 1).bit_length()
-    per_band = (W + 2 * window + 2 + 5) * nx * 8
-    return nbands * per_band + ny + 2 * nx * 8 + 2 * ny * 8
+    """Bytes the kernel allocates for a call beyond the state: per band a ring of W delta rows,
+    2L + 2 halo rows and 6 row buffers; per row a count; the inlet's two rows. The spill array
+    (8 B per cell) is virtual memory: only pages where spilled deposits land become resident."""
+    W = 1 << (2 * window).bit_length()
+    per_band = (W + 2 * window + 2 + 6) * nx * 8
+    return nbands * per_band + 8 * (ny + 1) + 2 * nx * 8
 
 
 def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, diag=None,
@@ -685,7 +726,8 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     nb = int(bands) if bands is not None else nthreads
     band_edges = _bands(ny, nb, L)
     nb = band_edges.shape[0] - 1
-    rowsolid = solid.any(axis=1).astype(np.uint8)
+    solidcum = np.zeros(ny + 1, dtype=np.int64)
+    np.cumsum(solid.any(axis=1), out=solidcum[1:])
     ring = np.zeros((nb, W, nx), dtype=np.int64)
     H = np.zeros((nb, 2 * L + 2, nx), dtype=np.int64)
     S = np.zeros(ny * nx, dtype=np.int64)  # calloc: pages become resident only where touched
@@ -695,6 +737,7 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     kyb = np.zeros((nb, nx), dtype=np.int64)
     sxb = np.zeros((nb, nx), dtype=np.int64)
     syb = np.zeros((nb, nx), dtype=np.int64)
+    tgt = np.zeros((nb, nx), dtype=np.int64)
     qin = np.zeros(nx, dtype=np.int64)
     tin = np.full(nx, -1, dtype=np.int64)
     dq = np.zeros(shape if want else (1, 1), dtype=np.int64)
@@ -703,7 +746,7 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     stats = np.zeros(4, dtype=np.int64)
     run = _run_parallel if (parallel and nb > 1) else _run_serial
     inflow, out = run(Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip, L, band_edges,
-                      rowsolid, ring, H, S, touched, qb, kxb, kyb, sxb, syb, qin, tin, want, dq,
+                      solidcum, ring, H, S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq,
                       dkx, dky, stats)
     if window is None:
         # widen the window when many deposits spilled past it (more than 1 in 200 cell-updates)
