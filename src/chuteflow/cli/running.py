@@ -76,8 +76,9 @@ def run_to_output(cfg, out: Path, *, overwrite: bool = False, quiet: bool = Fals
     ny, nx = sim.state.shape
     t0 = time.perf_counter()
     with Progress(stop - start, ny * nx, enabled=not quiet) as bar:
-        chunk = max(1, min(1000, (stop - start) // 100 or 1))
-        sim.add_callback("progress", lambda s: bar.update(s, start), IterationInterval(chunk))
+        if bar.enabled:  # no extra stops in the stepping when nobody watches
+            chunk = max(1, min(1000, (stop - start) // 100 or 1))
+            sim.add_callback("progress", lambda s: bar.update(s, start), IterationInterval(chunk))
         try:
             sim.run(until=stop)
         finally:

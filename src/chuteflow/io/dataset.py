@@ -181,9 +181,14 @@ class DatasetWriter:
             raise OutputError(f"output '{p}' is not a chuteflow run (no config_json attribute); choose another --out")
         if tuple(shape) != tuple(sim.state.shape):
             raise OutputError(f"output '{p}' has grid (ny, nx) = {tuple(shape)}, the run {tuple(sim.state.shape)}; choose another --out")
-        missing = sorted(self._expected_vars(sim) - names)
+        expected = self._expected_vars(sim)
+        missing = sorted(expected - names)
         if missing:
             raise OutputError(f"output '{p}' has no variable(s) {', '.join(missing)} to append to "
+                              f"(run.velocity/run.flux differ); choose another --out")
+        extra = sorted(n for n in names - expected if n in VARIABLES and n not in ("base", "solid"))
+        if extra:
+            raise OutputError(f"output '{p}' has variable(s) {', '.join(extra)} that this run would not write "
                               f"(run.velocity/run.flux differ); choose another --out")
         theirs = json.loads(attrs["config_json"])
         ours = sim.config.to_dict()
@@ -207,27 +212,29 @@ class DatasetWriter:
         if self.format == "netcdf":
             import netCDF4
 
+            # look first (read-only: a refused append leaves the file untouched), then open to append
             try:
-                nc = netCDF4.Dataset(self.path, "a")
+                nc = netCDF4.Dataset(self.path, "r")
             except OSError as exc:
                 raise OutputError(f"output '{self.path}' cannot be opened to append: {exc.strerror or exc}") from None
             try:
                 attrs = {k: nc.getncattr(k) for k in nc.ncattrs()}
-                if "time" not in nc.dimensions or "y" not in nc.dimensions or "x" not in nc.dimensions:
+                if not {"time", "y", "x"} <= set(nc.dimensions) or "time" not in nc.variables:
                     raise OutputError(f"output '{self.path}' is not a chuteflow run; choose another --out")
                 shape = (len(nc.dimensions["y"]), len(nc.dimensions["x"]))
                 self._check_compatible(sim, attrs, shape, set(nc.variables))
                 times = np.ma.filled(np.ma.asarray(nc.variables["time"][:]), np.iinfo(np.int64).max)
-            except BaseException:
+            finally:
                 nc.close()
-                raise
-            self._nc = nc
-            self._n = self._keep(np.asarray(times, dtype=np.int64), start)
-            bad = np.flatnonzero(np.diff(np.asarray(times[: self._n], dtype=np.int64)) <= 0)
-            if bad.size:
-                nc.close()
-                self._nc = None
+            times = np.asarray(times, dtype=np.int64)
+            keep = self._keep(times, start)
+            if np.any(np.diff(times[:keep]) <= 0):
                 raise OutputError(f"output '{self.path}' has snapshot steps out of order; choose another --out")
+            try:
+                self._nc = netCDF4.Dataset(self.path, "a")
+            except OSError as exc:
+                raise OutputError(f"output '{self.path}' cannot be opened to append: {exc.strerror or exc}") from None
+            self._n = keep
             return
         # zarr: trim every time-indexed array to the snapshots before ``start``
         import zarr
