@@ -685,6 +685,9 @@ def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solid
     return inflow, out
 
 
+#: grids smaller than this run on one thread (results are the same on any number)
+PARALLEL_MIN_CELLS = 1 << 16
+
 # the window used for a grid shape, adapted between calls from how many deposits spilled
 _window_for: dict = {}
 
@@ -722,7 +725,9 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     L = int(window) if window is not None else _window_for.get(shape, _WINDOWS[0])
     L = max(1, L)
     W = 1 << (2 * L).bit_length()  # smallest power of two >= 2L + 1
-    nthreads = numba.get_num_threads() if parallel else 1
+    # a parallel region costs a thread wake-up per step (microseconds on an idle machine, far
+    # more on a loaded one): below PARALLEL_MIN_CELLS one thread is faster
+    nthreads = numba.get_num_threads() if parallel and ny * nx >= PARALLEL_MIN_CELLS else 1
     nb = int(bands) if bands is not None else nthreads
     band_edges = _bands(ny, nb, L)
     nb = band_edges.shape[0] - 1
@@ -744,7 +749,7 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     dkx = np.zeros(shape if want else (1, 1), dtype=np.int32)
     dky = np.zeros(shape if want else (1, 1), dtype=np.int32)
     stats = np.zeros(4, dtype=np.int64)
-    run = _run_parallel if (parallel and nb > 1) else _run_serial
+    run = _run_parallel if (parallel and nb > 1 and (nthreads > 1 or bands is not None)) else _run_serial
     inflow, out = run(Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip, L, band_edges,
                       solidcum, ring, H, S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq,
                       dkx, dky, stats)
