@@ -34,6 +34,10 @@ from chuteflow.reproduction.base import CaseResult, Claim, register_case
 
 SCALE = float(2**24)
 
+#: fast (CI) runs of Figs. 6-7: the same chute 100 instead of 310 cells wide, same steps and
+#: snapshots (the measured band near each wall runs from notch_width + 3 to nx/4 cells)
+FAST_CHEVRONS = ("grid.nx=100",)
+
 #: every threshold a claim is judged by (docs/reproduction.md gives the reasons)
 THRESHOLDS = dict(
     stripe_anisotropy=3.0,       # streamwise / cross-stream autocorrelation half-width
@@ -257,11 +261,11 @@ def _lattice(depth: np.ndarray, *, periodic_x: bool, edge_rows: int = 5):
     d = np.asarray(depth, float)[edge_rows:-edge_rows]
     d = d - d.mean(axis=1, keepdims=True)
     cross = measure_stripes(d, window=None if periodic_x else "hann", min_wavelength=3.0,
-                            max_wavelength=d.shape[1] / 2)
+                            max_wavelength=d.shape[1] / 3)
     y = np.arange(d.shape[0], dtype=float)
     coef = np.polyfit(y, d, 1)
     dt = (d - (coef[0][None, :] * y[:, None] + coef[1][None, :])).T
-    stream = measure_stripes(dt, window="hann", min_wavelength=3.0, max_wavelength=d.shape[0] / 2)
+    stream = measure_stripes(dt, window="hann", min_wavelength=3.0, max_wavelength=d.shape[0] / 3)
     return cross, stream
 
 
@@ -390,7 +394,7 @@ def _track_summary(t):
 def run_fig6(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
-    m = _model("fig6", overrides)
+    m = _model("fig6", overrides, FAST_CHEVRONS if fast else ())
     cfg = m.config
     caption_steps = cfg.run.steps
     late = 4 * caption_steps
@@ -427,7 +431,7 @@ PAPER_ANGLES = (9.5, 6.0, 2.8)
 def run_fig7(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     t0 = time.perf_counter()
     out_dir = Path(out_dir)
-    m = _model("fig7", overrides)
+    m = _model("fig7", overrides, FAST_CHEVRONS if fast else ())
     cfg = m.config
     snaps = sorted(cfg.run.output_steps) or [cfg.run.steps]
     rows = []
@@ -480,10 +484,14 @@ def run_fig8(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
             "stream_wavelength": round(stream.wavelength, 2), "stream_power_fraction": round(stream.power_fraction, 3),
             "cross_amplitude": round(cross.amplitude, 3), "stream_amplitude": round(stream.amplitude, 3),
             "relief": round(float(np.ptp(d[5:-5]) / max(d[5:-5].mean(), 1e-12)), 3)}
-    holds = cross.power_fraction >= T and stream.power_fraction >= T
+    # a lattice repeats: at least three periods in each direction (wavelength <= n/3 after the
+    # sub-bin refinement, which may move a peak bin's wavelength a little)
+    nyi, nxi = d.shape[0] - 10, d.shape[1]
+    holds = (cross.power_fraction >= T and stream.power_fraction >= T
+             and cross.wavelength <= nxi / 3 and stream.wavelength <= nyi / 3)
     claims = [Claim("8", "the pattern is ordered on a streamwise and a cross-stream lattice",
                     "scales aligned in both a streamwise and a cross-stream lattice (Fig. 8)", meas, bool(holds),
-                    f"dominant cross-stream and streamwise modes each hold >= {T} of their spectrum (wavelengths 3 .. n/2)")]
+                    f"dominant cross-stream and streamwise modes each hold >= {T} of their spectrum, each with >= 3 periods in the domain")]
     images = {"Fig. 8: depth": _image(out_dir / "fig8_depth.png", [("depth", d), ("minus row median", d - np.median(d, axis=1, keepdims=True))])}
     notes = f"base slope {cfg.rules.base_slope:.4f} (phi {cfg.rules.phi})"
     return CaseResult("8", "Scales: a pattern on a streamwise and a cross-stream lattice", claims, images, notes,

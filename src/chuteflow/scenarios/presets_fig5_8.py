@@ -57,14 +57,18 @@ register(
     run={"steps": 17300, "output_steps": [7500, 12300, 17300]},
 )
 
-# Fig. 8: "scales" at a high inclination: 75 x 75, phi 1.16, no diffusion. The caption gives no
-# boundaries; the chute of Fig. 4 (constant inlet depth 10, free outflow) without the wedge,
-# periodic in X (no sidewalls), is used.
+# Fig. 8: "scales" at a high inclination: 75 x 75, phi 1.16, no diffusion. The caption gives
+# neither boundaries nor an initial state. Without noise a uniform layer on a uniform chute stays
+# exactly uniform (nothing breaks the symmetry), so the only noiseless perturbation the paper
+# uses besides obstacles is taken: the Fig. 6 chute (no-slip walls, bed depth 50 with three
+# reduced-height sections per wall, constant inlet head 10), scaled to 75 x 75 (notches 10 long).
+# Section 5 links the scales to higher inclinations, where "the vortices [chevrons] do not die
+# out ... but instead join together and persist". 2000 steps (the caption gives none).
 register(
-    "fig8", figure="8", base="chute",
-    description="Fig. 8: 75x75 chute at phi 1.16, no diffusion: 'scales' on a streamwise and cross-stream lattice",
+    "fig8", figure="8", base="fig6",
+    description="Fig. 8: the notched no-slip chute of Fig. 6 on 75x75 at phi 1.16, no diffusion: 'scales'",
     grid={"nx": 75, "ny": 75},
-    rules={"phi": 1.16, "incline": "base", "delta": 0.0},
-    boundary={"left": "periodic", "right": "periodic"},
+    rules={"phi": 1.16},
+    initial={"notch_length": 10},
     run={"steps": 2000},
 )
