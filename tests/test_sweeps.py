@@ -189,6 +189,25 @@ def test_one_and_two_local_workers_and_serial_give_the_same_store(tmp_path):
     assert len(np.unique(two["run_seed"].values)) == 8
 
 
+def test_a_local_worker_killed_mid_sweep_loses_nothing(tmp_path):
+    over = {**BASE, "run.steps": 4000, "grid.nx": 24, "grid.ny": 24}
+    cfg = load_config("periodic", overrides=over)
+    vary = {"rules.delta": [0.0, 0.05, 0.1, 0.15, 0.2, 0.25]}
+    ex = LocalExecutor(2)
+    killed = []
+
+    def kill_one(res):
+        if not killed and ex._pool is not None:
+            pid = sorted(ex._pool._processes)[0]
+            os.kill(pid, signal.SIGKILL)
+            killed.append(pid)
+
+    ds = sweep(cfg, vary, measures=MEASURES, out=tmp_path / "l.zarr", executor=ex, on_result=kill_one)
+    assert killed and ex.retried >= 1
+    assert summary(ds) == {"done": 6, "failed": 0, "missing": 0}
+    same(ds, sweep(cfg, vary, measures=MEASURES, out=tmp_path / "ref.zarr", executor="serial"))
+
+
 def test_a_failing_point_records_its_error_and_the_sweep_goes_on(tmp_path):
     with pytest.warns(SweepWarning, match="failed"):
         ds = sweep(base(), {"initial.kind": ["fourier", "file"]}, measures=["mean_depth", "regime"],

@@ -77,8 +77,9 @@ def sweep(config=None, vary: Mapping[str, Any] | Iterable[str] | None = None, *,
         skipped = spec.size - len(todo)
         if todo:
             ex = make_executor(executor, workers=workers, scheduler=scheduler, client=client, max_attempts=max_attempts)
-            nthreads = threads if threads is not None else (1 if ex.concurrency > 1 else None)
-            tasks = [PointTask(p.index, spec.point_config(p, threads=nthreads).to_dict(), ms, fields, p.label())
+            # several points side by side: one compute thread each (results do not depend on it)
+            nthreads = threads if threads is not None else ex.point_threads
+            tasks = [PointTask(p.index, spec.point_config(p).to_dict(), ms, fields, p.label(), nthreads)
                      for p in todo]
             log.info("sweep: %d points to run (%d already in %s) on %s", len(todo), skipped, out, ex.describe())
             failed = 0

@@ -39,6 +39,11 @@ class Executor:
         self.running = 0
         self.retried = 0
 
+    @property
+    def point_threads(self):
+        """The compute threads of each point (run.threads; None: the config's)."""
+        return 1 if self.concurrency > 1 else None
+
     def run(self, tasks: Iterable[PointTask]) -> Iterator[PointResult]:  # pragma: no cover
         raise NotImplementedError
 
@@ -62,6 +67,10 @@ class SerialExecutor(Executor):
 def _init_worker():
     # one compute thread per worker process when several run side by side
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
+    # Ctrl-C is the driver's to handle: it stops the workers (no traceback from each of them)
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 class LocalExecutor(Executor):
@@ -135,16 +144,21 @@ class LocalExecutor(Executor):
                     if broken and not inflight:
                         break
             finally:
-                pool.shutdown(wait=not broken, cancel_futures=True)
-                self._pool = None
+                if self._pool is pool:  # not already stopped by close()
+                    pool.shutdown(wait=not broken, cancel_futures=True)
+                    self._pool = None
             if broken:
                 log.warning("a worker process died; restarting the pool (%d points left)", len(queue))
         self.running = 0
 
     def close(self):
-        if self._pool is not None:
-            self._pool.shutdown(wait=False, cancel_futures=True)
-            self._pool = None
+        """Stop the pool now (after an interruption): the points it is running are lost."""
+        pool, self._pool = self._pool, None
+        if pool is not None:
+            for proc in list(getattr(pool, "_processes", {}).values()):
+                if proc.is_alive():
+                    proc.terminate()
+            pool.shutdown(wait=False, cancel_futures=True)
 
 
 class DaskExecutor(Executor):
@@ -174,6 +188,11 @@ class DaskExecutor(Executor):
     def describe(self):
         return f"Dask cluster at {self._address}"
 
+    @property
+    def point_threads(self):
+        # a worker runs its points one at a time (see runner._KERNEL_LOCK), each with its threads
+        return "worker"
+
     def _threads(self) -> int:
         try:
             workers = self.client.scheduler_info().get("workers", {})
@@ -186,7 +205,7 @@ class DaskExecutor(Executor):
 
         tasks = list(tasks)
         tag = uuid.uuid4().hex[:8]
-        futures = {}
+        futures = self._futures = {}
         for t in tasks:
             key = f"chuteflow-point-{tag}-" + "-".join(map(str, t.index))
             futures[self.client.submit(run_point, t, key=key, pure=False, retries=self.retries)] = t
@@ -205,6 +224,12 @@ class DaskExecutor(Executor):
         self.running = 0
 
     def close(self):
+        futures, self._futures = getattr(self, "_futures", {}), {}
+        if futures:
+            try:
+                self.client.cancel(list(futures))
+            except Exception:  # pragma: no cover - best effort on the way out
+                pass
         if self._own:
             self.client.close()
 

@@ -26,6 +26,8 @@ class PointTask:
     measures: list
     fields: tuple = ()
     label: str = ""
+    #: compute threads: None = the config's run.threads; "worker" = the Dask worker's nthreads
+    threads: int | str | None = None
 
 
 @dataclass
@@ -59,12 +61,27 @@ def run_point(task: PointTask) -> PointResult:
             return failed_result(task, _one_line(exc), time.perf_counter() - t0)
 
 
+def _worker_threads() -> int:
+    try:
+        from distributed import get_worker
+
+        w = get_worker()
+        return max(1, int(getattr(w, "nthreads", None) or w.state.nthreads))
+    except Exception:
+        return 1
+
+
 def _run(task: PointTask, t0: float) -> PointResult:
     from chuteflow.config import load_config
     from chuteflow.model import Model
     from chuteflow.sweeps.measures import FILL, PointRun, Snapshot
 
-    config = load_config(task.config)
+    overrides = {}
+    if task.threads == "worker":
+        overrides["run.threads"] = _worker_threads()
+    elif task.threads is not None:
+        overrides["run.threads"] = int(task.threads)
+    config = load_config(task.config, overrides=overrides)
     model = Model(config)
     total = config.run.steps
     wants: dict[int, bool] = {}  # snapshot step -> keep depth
