@@ -187,11 +187,16 @@ def main(argv: list[str] | None = None) -> int:
     except SystemExit as exc:
         return int(exc.code or 0) if not isinstance(exc.code, str) else 2
     except Exception as exc:  # click's usage errors and anything unforeseen
-        if isinstance(exc, click.exceptions.Exit):
-            return exc.exit_code
-        if isinstance(exc, click.exceptions.Abort):
+        exit_types = tuple(t for t in (getattr(click.exceptions, "Exit", None), getattr(typer, "Exit", None)) if t)
+        abort_types = tuple(t for t in (getattr(click.exceptions, "Abort", None), getattr(typer, "Abort", None)) if t)
+        if exit_types and isinstance(exc, exit_types):
+            return int(getattr(exc, "exit_code", 0) or 0)
+        if abort_types and isinstance(exc, abort_types):
             typer.echo("chuteflow: aborted", err=True)
             return 1
+        no_args = getattr(click.exceptions, "NoArgsIsHelpError", None)
+        if no_args is not None and isinstance(exc, no_args):
+            return 0  # a group called bare: typer has printed its help
         if isinstance(exc, click.ClickException):
             if debug:
                 raise
