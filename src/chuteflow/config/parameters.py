@@ -63,7 +63,7 @@ class RulesConfig(_Section):
     nu: float = _p(1.0, "effective viscosity of Eq. (4): v = grad + (1 - nu) * v_prev; 1 = no memory", "1", ge=0.0, le=1.0)
     delta: float = _p(0.0, "maximum amplitude of the uniform white noise added to each gradient component (2.1)", "h.u./cell", ge=0.0, le=1.0e4)
     rough_bottom: bool = _p(False, "rough-bottom rule (2.4): cross-stream transport runs toward the higher neighbour", "")
-    rough_rule: RoughRule = _p(RoughRule.mirror, "reading of the rough-bottom sign flip: 'mirror' (Eq. 1a applied to -Z) or 'reverse' (Eq. 1a's signed slope negated)", "")
+    rough_rule: RoughRule = _p(RoughRule.reverse, "reading of the rough-bottom sign flip: 'reverse' (Eq. 1a's signed slope negated) or 'mirror' (Eq. 1a applied to -Z)", "")
     rounding: Rounding = _p(Rounding.trunc, "how beta*slope becomes a hop length: 'trunc' (int(), toward zero) or 'round' (half away from zero)", "")
     stalled_memory: StalledMemory = _p(StalledMemory.keep, "velocity memory at a point that moves nothing this step: 'keep' it or 'reset' it to zero", "")
     g0: float = _p(0.0, "body force g0 = g sin(theta) of section 2.5, added toward +Y to every streamwise gradient", "h.u./cell", ge=-1.0e4, le=1.0e4)
