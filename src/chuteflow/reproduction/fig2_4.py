@@ -279,7 +279,7 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     except Exception:
         pass
     phis = [1.02, 1.06, 1.08, 1.10, 1.13, 1.16, 1.2, 1.3] if fast else \
-        [1.02, 1.04, 1.06, 1.07, 1.08, 1.09, 1.10, 1.11, 1.12, 1.13, 1.14, 1.16, 1.2, 1.3, 1.5]
+        [1.02, 1.04, 1.06, 1.08, 1.09, 1.10, 1.12, 1.13, 1.16, 1.2, 1.3, 1.5]
     sweep = []
     for p in phis:
         if abs(p - phi0) < 1e-12:
