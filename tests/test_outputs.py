@@ -92,3 +92,16 @@ def test_docs_cover_every_variable_and_attribute():
         assert f"`{attr}`" in text, f"docs/output.md does not describe the attribute {attr}"
     for coord in ("time", "y", "x"):
         assert f"| `{coord}` |" in text
+
+
+def test_reprs_text_and_html(tmp_path):
+    cfg, sim = _run(tmp_path / "r.nc", velocity=True)
+    r = open_run(tmp_path / "r.nc")
+    text = repr(r)
+    for word in ("grid:", "rules:", "boundaries:", "budget:", "max |error|=0", "ny=16", "nx=12"):
+        assert word in text, word
+    html = r._repr_html_()
+    assert "<table" in html and "budget" in html and "boundaries" in html and "<details>" in html
+    sh = sim._repr_html_()
+    assert "<table" in sh and "writer out" in sh and "error 0 units" in sh
+    assert "rules:" in repr(sim)

@@ -202,6 +202,6 @@ class Simulation:
         return "\n".join(lines)
 
     def _repr_html_(self) -> str:
-        import html
+        from chuteflow.io.summary import simulation_html
 
-        return "<pre>" + html.escape(repr(self)) + "</pre>"
+        return simulation_html(self)

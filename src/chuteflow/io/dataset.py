@@ -372,18 +372,15 @@ class RunResult:
         return self.data[["volume", "inflow", "outflow", "budget_error"]]
 
     def __repr__(self) -> str:
-        d = self.data
-        c = self.config
-        steps = d["time"].values
-        err = int(np.abs(d["budget_error"].values).max()) if d.sizes.get("time", 0) else 0
-        return (f"chuteflow run '{c.name}' at {self.path}: grid ny={d.sizes['y']} x nx={d.sizes['x']}, "
-                f"{d.sizes.get('time', 0)} snapshots (steps {steps.min() if len(steps) else '-'}..{steps.max() if len(steps) else '-'}), "
-                f"variables {', '.join(v for v in d.data_vars if d[v].ndim == 3)}; max |budget error| = {err} units")
+        from chuteflow.io.summary import run_text
+
+        return run_text(self)
 
     def _repr_html_(self) -> str:
-        import html
+        from chuteflow.io.summary import run_html
 
-        return "<pre>" + html.escape(repr(self)) + "</pre>" + self.data._repr_html_()
+        return (run_html(self) + "<details><summary>Dataset</summary>" + self.data._repr_html_()
+                + "</details>")
 
 
 def open_run(path: str | Path) -> RunResult:

@@ -1,0 +1,36 @@
+"""The user guide: the parameter reference is generated (never edited by hand) and the guide
+pages exist and link to each other."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _gen():
+    spec = importlib.util.spec_from_file_location("gen_param_docs", ROOT / "tools" / "gen_param_docs.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_parameter_reference_is_generated_from_the_declarations():
+    gen = _gen()
+    committed = (ROOT / "docs" / "parameters.md").read_text(encoding="utf-8")
+    assert committed == gen.generate(), "docs/parameters.md is stale: run python tools/gen_param_docs.py"
+
+
+def test_every_declared_parameter_is_documented():
+    from chuteflow.config.parameters import SECTIONS
+
+    text = (ROOT / "docs" / "parameters.md").read_text(encoding="utf-8")
+    for section, model in SECTIONS.items():
+        for name in model.model_fields:
+            assert f"`{section}.{name}`" in text
+
+
+def test_user_guide_pages_exist():
+    for page in ("getting-started", "configuration", "scenarios", "output", "analysis-guide", "cli", "parameters"):
+        assert (ROOT / "docs" / f"{page}.md").is_file(), page
