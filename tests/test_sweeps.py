@@ -14,6 +14,7 @@ import warnings
 import numpy as np
 import pytest
 import xarray as xr
+import zarr
 
 from chuteflow.config import load_config
 from chuteflow.errors import ChuteflowError, ConfigError
@@ -273,7 +274,7 @@ sweep(cfg, {VARY!r}, measures={MEASURES!r}, out=sys.argv[1], executor="serial", 
 
 def test_a_killed_sweep_leaves_finished_points_and_resumes(tmp_path):
     out = tmp_path / "k.zarr"
-    over = {**BASE, "run.steps": 4000, "grid.nx": 24, "grid.ny": 24}
+    over = {**BASE, "run.steps": 15000, "grid.nx": 24, "grid.ny": 24}  # ~0.5 s a point
     vary = {"rules.delta": [0.0, 0.05, 0.1, 0.15, 0.2, 0.25]}
     code = _KILLED_DRIVER.format(BASE=over, VARY=vary, MEASURES=MEASURES)
     proc = subprocess.Popen([sys.executable, "-c", code, str(out)])
@@ -283,13 +284,13 @@ def test_a_killed_sweep_leaves_finished_points_and_resumes(tmp_path):
         while time.time() < deadline and proc.poll() is None:
             if is_sweep_store(out):
                 try:
-                    done = summary(open_sweep(out))["done"]
+                    done = int((zarr.open_group(str(out), mode="r")["status"][...] == "done").sum())
                 except Exception:
                     done = 0
                 if done >= 2:
                     break
-            time.sleep(0.05)
-        proc.send_signal(signal.SIGKILL)
+            time.sleep(0.02)
+        proc.send_signal(signal.SIGKILL)  # the driver dies, mid-sweep
         proc.wait(10)
     finally:
         if proc.poll() is None:
@@ -371,7 +372,7 @@ def test_regime_diagrams(tmp_path):
     assert isinstance(plot_sweep(ds, tmp_path / "r.png"), Figure) and (tmp_path / "r.png").exists()
     assert isinstance(plot_sweep(ds, measure="standoff"), Figure)
     two = xr.Dataset(
-        {"surface_regime": (("rules.g0", "rules.delta"), np.array([["stalled", "smooth"], ["growing", "upstream"]], dtype=object)),
+        {"surface_regime": (("rules.g0", "rules.delta"), np.array([["stalled", "smooth"], ["bumps", "upstream"]], dtype=object)),
          "wavelength": (("rules.g0", "rules.delta"), np.array([[1.0, 2.0], [3.0, 4.0]])),
          "status": (("rules.g0", "rules.delta"), np.full((2, 2), "done", dtype=object))},
         coords={"rules.g0": [1.0, 3.0], "rules.delta": [0.0, 0.1]})

@@ -12,7 +12,7 @@ Built-ins that need only numpy: ``stalled``, ``mean_speed``, ``moved``, ``mean_d
 ``roughness_growth``. Built-ins that call :mod:`chuteflow.analysis` (looked up when used; if the
 function is missing the measure is skipped and the store's attrs say so): ``regime``,
 ``standoff``, ``shock_y``, ``stripe_wavelength``, ``stripe_amplitude``, ``bump_velocity``,
-``surface_regime`` (the Fig. 3 states: stalled, smooth, growing, upstream).
+``surface_regime`` (the Fig. 3 states: stalled, smooth, bumps, upstream).
 
 Add your own with :func:`register_measure` (workers must be able to import the function: define
 it in a module, not in ``__main__``, unless the sweep runs on Dask, which pickles by value)::
@@ -439,7 +439,7 @@ def roughness_growth(run: PointRun) -> float:
 # built-ins from chuteflow.analysis
 
 REGIMES = ("subsonic", "detached", "attached")
-SURFACE_REGIMES = ("stalled", "smooth", "growing", "upstream")
+SURFACE_REGIMES = ("stalled", "smooth", "bumps", "upstream")
 
 
 @register_measure("regime", kind="str", requires=("flow_regime",), categories=REGIMES)
@@ -487,21 +487,22 @@ def bump_velocity(run: PointRun, **options) -> float:
 
 
 @register_measure("surface_regime", kind="str", requires=("bump_velocity", "spacetime_diagram"),
-                  record=Record(last=0.5, every=5), categories=SURFACE_REGIMES)
-def surface_regime(run: PointRun, growth: float = 1.25, stationary_tol: float = 0.05, threshold: float = 0.0) -> str:
-    """the Fig. 3 state: stalled, smooth (roughness does not grow), growing bumps, upstream-travelling bumps
+                  record=Record(last=0.25, every=5), categories=SURFACE_REGIMES)
+def surface_regime(run: PointRun, smooth_max: float = 0.1, stationary_tol: float = 0.05, threshold: float = 0.0) -> str:
+    """the Fig. 3 state: stalled, smooth, bumps (grown, nearly stationary), upstream (bumps travelling upstream)
 
-    Over the record (the last half, every 5 steps): ``growing`` when the depth's RMS roughness
-    grows by more than the factor ``growth``, ``upstream`` when growing bumps also travel
-    upstream faster than ``stationary_tol`` cells/step.
+    ``stalled`` as the ``stalled`` measure (``threshold``); ``smooth`` when the RMS roughness of
+    the final depth (about its plane) is below ``smooth_max`` times the mean depth; else
+    ``upstream`` when the bump velocity over the record (the last quarter, every 5 steps) is
+    below ``-stationary_tol`` cells/step, else ``bumps``. The criteria of the Fig. 3 case of
+    :mod:`chuteflow.reproduction`.
     """
     if stalled(run, threshold=threshold):
         return "stalled"
-    rec = run.record
-    steps, series = run.series(rec)
-    r = np.array([_plane_rms(d, run.solid) for d in series])
-    grows = bool(r[0] > 0 and r[-1] > growth * r[0]) or bool(r[0] == 0 and r[-1] > 0)
-    if not grows:
+    depth = run.depth
+    mean = _fluid_mean(depth, run.solid)
+    rel = _plane_rms(depth, run.solid) / mean if mean > 0 else math.inf
+    if rel < smooth_max:
         return "smooth"
-    v = _bump(run, rec, stationary_tol=stationary_tol)
-    return "upstream" if v.direction == "upstream" else "growing"
+    v = _bump(run, run.record, stationary_tol=stationary_tol)
+    return "upstream" if v.velocity < -stationary_tol else "bumps"

@@ -160,8 +160,11 @@ def _categorical(ds, da, x, y, title, ax):
     if regime_diagram is not None:
         fig = regime_diagram(vals, list(labs), ys=ys, ax=ax, order=order, colors=colors, xlabel=x,
                              ylabel=second, title=ttl)
-        return fig
-    return _own_categorical(vals, labs, ys, order, colors, x, second, ttl, ax)
+    else:
+        fig = _own_categorical(vals, labs, ys, order, colors, x, second, ttl, ax)
+    if second == "seed":
+        (ax or fig.axes[0]).set_yticks(np.asarray(ds["seed"].values))
+    return fig
 
 
 def _own_categorical(vals, labs, ys, order, colors, xlabel, ylabel, title, ax):
