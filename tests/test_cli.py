@@ -155,3 +155,26 @@ def test_debug_shows_the_traceback(tmp_path):
 
     with pytest.raises(ChuteflowError):
         main(["--debug", "run", "nosuchscenario", "--out", str(tmp_path / "o.nc")])
+
+
+def test_progress_bar_on_a_terminal_reports_rates(monkeypatch, tmp_path):
+    import io
+
+    from chuteflow import Simulation, load_config
+    from chuteflow.cli.running import Progress
+    from chuteflow.simulation import IterationInterval
+
+    class Tty(io.StringIO):
+        def isatty(self):
+            return True
+
+    monkeypatch.setattr(sys, "stderr", Tty())
+    sim = Simulation(load_config("periodic", overrides=["grid.nx=8", "grid.ny=8", "run.threads=1"]))
+    with Progress(20, 64, enabled=True) as bar:
+        assert bar.enabled
+        sim.add_callback("p", lambda s: bar.update(s, 0), IterationInterval(5))
+        sim.run(20)
+        rate = bar._bar.tasks[0].fields["rate"]
+    assert "steps/s" in rate and "cell-updates/s" in rate
+    with Progress(20, 64, enabled=False) as quiet:  # --quiet
+        assert not quiet.enabled
