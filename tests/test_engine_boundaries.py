@@ -166,6 +166,43 @@ def test_hop_into_a_solid_cell_is_walked_back(kernel):
     assert np.all(m.state.depth()[3:5, 0] == 0)
 
 
+def test_hop_into_a_solid_cell_is_deflected_along_the_face(kernel):
+    # 5 x 5 with a solid block at rows 2-3, columns 1-3, and solid cells beside the source:
+    # (0, 2) at 15 drops 5 downstream only, hops (ky=2, kx=0) onto (2, 2), solid: 'deflect'
+    # slides it along row 2 to the nearest open cell, x = 0 or x = 4 (a coin, no x part).
+    solid = np.zeros((5, 5), dtype=bool)
+    solid[2:4, 1:4] = True
+    solid[0, 1] = solid[0, 3] = True
+    z = np.full((5, 5), 10.0)
+    z[0, 2] = 15.0
+    z[solid] = 0.0
+    walls = {"boundary.top": "no_flux", "boundary.bottom": "no_flux", "boundary.left": "no_flux",
+             "boundary.right": "no_flux"}
+    landed = set()
+    for seed in range(8):
+        m = make_model(z, solid=solid, kernel=kernel, **walls, **{"rules.solid_landing": "deflect", "run.seed": seed})
+        d = step1(m)
+        assert d["hop_y"][0, 2] == 2 and d["hop_x"][0, 2] == 0
+        gained = np.argwhere(m.state.surface() > z + 0.4)
+        assert len(gained) == 1
+        landed.add(tuple(int(v) for v in gained[0]))
+    assert landed == {(2, 0), (2, 4)}
+    # the default walks the hop back to (1, 2)
+    m = make_model(z, solid=solid, kernel=kernel, **walls)
+    step1(m)
+    assert m.state.surface()[1, 2] == pytest.approx(10 + units(0.5) / SCALE, abs=0)
+
+
+def test_no_slip_no_memory_reading(kernel):
+    # g0 = 3, nu = 0.5: wall cells answer only the current slope (3), the interior accumulates
+    m = make_model(np.full((4, 3), 10.0), kernel=kernel,
+                   **{"rules.g0": 3.0, "rules.nu": 0.5, "boundary.left": "no_flux", "boundary.right": "no_slip",
+                      "boundary.no_slip_rule": "no_memory"})
+    step1(m)
+    step1(m)
+    assert np.all(m.state.vy[:, 2] == 3.0) and np.all(m.state.vy[:, :2] == 4.5)
+
+
 def test_solid_neighbours_have_zero_gradient(kernel):
     # a solid neighbour never counts as downhill: the cell at 14 next to a solid cell moves away
     solid = np.zeros((1, 5), dtype=bool)

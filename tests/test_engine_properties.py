@@ -35,6 +35,8 @@ def cases(draw, max_side=7):
         "rules.rounding": draw(st.sampled_from(["trunc", "round"])),
         "rules.stalled_memory": draw(st.sampled_from(["keep", "reset"])),
         "rules.wall_friction": draw(st.sampled_from([0.0, 0.5])),
+        "rules.solid_landing": draw(st.sampled_from(["walk_back", "deflect"])),
+        "boundary.no_slip_rule": draw(st.sampled_from(["zero", "no_memory"])),
         "boundary.left": left, "boundary.right": right, "boundary.top": top, "boundary.bottom": bottom,
         "boundary.inflow_gradient": draw(st.floats(0.0, 20.0)),
         "boundary.inflow_depth": draw(st.floats(0.0, 20.0)),

@@ -50,6 +50,16 @@ class StalledMemory(str, Enum):
     reset = "reset"
 
 
+class SolidLanding(str, Enum):
+    walk_back = "walk_back"
+    deflect = "deflect"
+
+
+class NoSlipRule(str, Enum):
+    zero = "zero"
+    no_memory = "no_memory"
+
+
 class Incline(str, Enum):
     base = "base"
     body_force = "body_force"
@@ -66,6 +76,7 @@ class RulesConfig(_Section):
     rough_rule: RoughRule = _p(RoughRule.reverse, "reading of the rough-bottom sign flip: 'reverse' (Eq. 1a's signed slope negated) or 'mirror' (Eq. 1a applied to -Z)", "")
     rounding: Rounding = _p(Rounding.trunc, "how beta*slope becomes a hop length: 'trunc' (int(), toward zero) or 'round' (half away from zero)", "")
     stalled_memory: StalledMemory = _p(StalledMemory.keep, "velocity memory at a point that moves nothing this step: 'keep' it or 'reset' it to zero", "")
+    solid_landing: SolidLanding = _p(SolidLanding.walk_back, "a hop landing in a solid cell: 'walk_back' along its line to the first open cell, or 'deflect' sideways along the obstacle face to the nearest open cell of the landing row", "")
     g0: float = _p(0.0, "body force g0 = g sin(theta) of section 2.5, added toward +Y to every streamwise gradient", "h.u./cell", ge=-1.0e4, le=1.0e4)
     g0_scale: float = _p(1.0, "factor mapping g0 onto the gradient: the term added is g0 * g0_scale", "1", ge=0.0, le=1.0e4)
     base_slope: float = _p(0.0, "tilt of the fixed base, height lost per cell downstream (2.5, the other way to make an incline)", "h.u./cell", ge=-1.0e4, le=1.0e4)
@@ -88,6 +99,7 @@ class BoundaryConfig(_Section):
     inflow_gradient: float = _p(10.0, "slope from the inlet ghost row down to row 0, for top = 'inflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
     inflow_depth: float = _p(10.0, "material depth held in the inlet ghost row above its (extrapolated) base, for top = 'inflow_depth'", "h.u.", ge=0.0, le=1.0e6)
     inflow_height: float = _p(10.0, "surface height of the inlet ghost row above the base of row 0, for top = 'inflow_height'", "h.u.", ge=-1.0e6, le=1.0e6)
+    no_slip_rule: NoSlipRule = _p(NoSlipRule.zero, "reading of 'no slip' at no_slip wall cells: 'zero' streamwise velocity, or 'no_memory' (they answer only the current slope, no viscous memory)", "")
     outflow_gradient: float = _p(10.0, "slope from the last row down to the outlet ghost row, for bottom = 'outflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
 
     @model_validator(mode="after")

@@ -46,6 +46,7 @@ from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
 from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
+    I_SOLID_LANDING, I_NO_SLIP_RULE, LAND_DEFLECT, NO_SLIP_ZERO,
 )
 
 _OPTS = dict(cache=True, nogil=True, error_model="numpy")
@@ -64,7 +65,7 @@ _U3 = np.uint64(3)
 TWO_M53 = 2.0 ** -53
 HOP_CAP = 1.0e12
 
-STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE_X, STREAM_NOISE_Y = 0, 1, 2, 3
+STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE_X, STREAM_NOISE_Y, STREAM_DEFLECT = 0, 1, 2, 3, 4
 
 #: window choices (rows a hop may reach through the fast path) and their ring sizes
 _WINDOWS = (3, 7, 15, 31)
@@ -174,11 +175,14 @@ def _map(t, n, lo, hi):
 
 
 @njit(**_OPTS)
-def _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom):
+def _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step):
     """Flat index where a hop (ky, kx) from (j, i) lands; -1 if it leaves the domain.
 
-    A hop whose landing cell is solid is walked back along its straight line, one cell of its
-    longer component at a time, to the first open cell (at worst its source).
+    A hop whose landing cell is solid is, with ``solid_landing = deflect``, moved sideways
+    along the landing row to the nearest open cell, first on the side of its cross-stream
+    direction (a coin when it has none), then on the other; otherwise (and if no open cell
+    exists) walked back along its straight line, one cell of its longer component at a time,
+    to the first open cell (at worst its source).
     """
     ty = _map(j + ky, ny, top, bottom)
     tx = _map(i + kx, nx, left, right)
@@ -186,6 +190,20 @@ def _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom):
         return -1
     if not solid[ty, tx]:
         return ty * nx + tx
+    if ip[I_SOLID_LANDING] == LAND_DEFLECT:
+        if kx > 0:
+            d = 1
+        elif kx < 0:
+            d = -1
+        elif rand_u64(ip[I_SEED], step, j * nx + i, STREAM_DEFLECT) & _ONE:
+            d = 1
+        else:
+            d = -1
+        for side in (d, -d):
+            for m in range(1, nx):
+                x = _map(tx + side * m, nx, left, right)
+                if not solid[ty, x]:
+                    return ty * nx + x
     ak, aky = abs(kx), abs(ky)
     kk = ak if ak > aky else aky
     for m in range(kk - 1, 0, -1):
@@ -296,7 +314,7 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     wx = gx + keep * vx[j, i]
     wy = gy + keep * vy[j, i]
     if (i == 0 and left == NO_SLIP) or (i == nx - 1 and right == NO_SLIP):
-        wy = 0.0
+        wy = 0.0 if ip[I_NO_SLIP_RULE] == NO_SLIP_ZERO else gy
     # --- transfer (Eqs. 2-3)
     kx = _hop(beta * wx, rounding)
     ky = _hop(beta * wy, rounding)
@@ -319,18 +337,31 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
 
 
 @njit(**_OPTS)
-def _slopes(Zu, Zc, Zd, sxb, syb, s1, lo, hi):
-    """Signed drops of Eq. (1) for the interior cells [lo, hi) of a row, ties counted, not settled
-    (a tie is stored as ``-dm``, the coin's 0 side)."""
+def _nbrs(Zu, Zc, Zd, Su, Sc, Sd, i, masked):
+    """Heights seen from inner cell i toward -x, +x, -y, +y (a solid neighbour shows the cell's own)."""
+    zc = Zc[i]
+    zl, zr, zu, zd = Zc[i - 1], Zc[i + 1], Zu[i], Zd[i]
+    if masked:
+        zl = zc if Sc[i - 1] else zl
+        zr = zc if Sc[i + 1] else zr
+        zu = zc if Su[i] else zu
+        zd = zc if Sd[i] else zd
+    return zc, zl, zr, zu, zd
+
+
+@njit(**_OPTS)
+def _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, masked):
+    """Signed drops of Eq. (1) for the inner cells [lo, hi) of a row, ties counted, not settled
+    (a tie is stored as ``-dm``, the coin's 0 side). ``masked``: solid cells among the rows."""
     ties = 0
     for i in range(lo, hi):
-        zc = Zc[i]
-        dm = s1 * (zc - Zc[i - 1])
-        dp = s1 * (zc - Zc[i + 1])
+        zc, zl, zr, zu, zd = _nbrs(Zu, Zc, Zd, Su, Sc, Sd, i, masked)
+        dm = s1 * (zc - zl)
+        dp = s1 * (zc - zr)
         r = dp if dp > dm else -dm
         sx = r if (dm > 0) | (dp > 0) else 0
-        um = zc - Zu[i]
-        ud = zc - Zd[i]
+        um = zc - zu
+        ud = zc - zd
         r2 = ud if ud > um else -um
         sy = r2 if (um > 0) | (ud > 0) else 0
         sxb[i] = sx
@@ -340,16 +371,16 @@ def _slopes(Zu, Zc, Zd, sxb, syb, s1, lo, hi):
 
 
 @njit(**_OPTS)
-def _settle_ties(Zu, Zc, Zd, sxb, syb, s1, lo, hi, key, base):
+def _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, key, base, masked):
     for i in range(lo, hi):
-        zc = Zc[i]
-        dm = s1 * (zc - Zc[i - 1])
-        dp = s1 * (zc - Zc[i + 1])
+        zc, zl, zr, zu, zd = _nbrs(Zu, Zc, Zd, Su, Sc, Sd, i, masked)
+        dm = s1 * (zc - zl)
+        dp = s1 * (zc - zr)
         if dm == dp and dp > 0:
             c = np.uint64(base + i) * _EIGHT
             sxb[i] = dp if (_mix(key ^ c) & _ONE) else -dm
-        um = zc - Zu[i]
-        ud = zc - Zd[i]
+        um = zc - zu
+        ud = zc - zd
         if um == ud and ud > 0:
             c = np.uint64(base + i) * _EIGHT + _ONE
             syb[i] = ud if (_mix(key ^ c) & _ONE) else -um
@@ -399,12 +430,13 @@ def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, tgt, s2, lo, hi, key, ba
 
 
 @njit(**_OPTS)
-def _emit_row(j, Z, B, solid, vx, vy, clean, qb, kxb, kyb, sxb, syb, tgt, step, key, fp, ip,
-              rlo, rhi, M):
-    """Fill the row buffers q, kx, ky (and, for a ``clean`` row, the ring targets) of row j and
-    update its velocity memory. Clean: an inner row, no solid cell within the hop window."""
+def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, qb, kxb, kyb, sxb, syb, tgt, step,
+              key, fp, ip, rlo, rhi, M):
+    """Fill the row buffers q, kx, ky (and, for an ``inner`` row, the ring targets of plain hops,
+    which ignore obstacles) of row j and update its velocity memory. ``masked``: a solid cell in
+    rows j-1..j+1; ``solid_here``: one in row j."""
     ny, nx = Z.shape
-    if not clean:
+    if not inner:
         for i in range(nx):
             a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
             qb[i] = a
@@ -415,10 +447,16 @@ def _emit_row(j, Z, B, solid, vx, vy, clean, qb, kxb, kyb, sxb, syb, tgt, step, 
     s1 = -1 if (rough != 0 and rough_rule == 0) else 1
     s2 = -1 if (rough != 0 and rough_rule != 0) else 1
     Zu, Zc, Zd = Z[j - 1], Z[j], Z[j + 1]
+    Su, Sc, Sd = solid[j - 1], solid[j], solid[j + 1]
     base = j * nx
-    ties = _slopes(Zu, Zc, Zd, sxb, syb, s1, 1, nx - 1)
-    if ties > 0:
-        _settle_ties(Zu, Zc, Zd, sxb, syb, s1, 1, nx - 1, key, base)
+    if masked:
+        ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, True)
+        if ties > 0:
+            _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, key, base, True)
+    else:
+        ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, False)
+        if ties > 0:
+            _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, key, base, False)
     alpha, beta, keep, delta, body = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA], fp[F_BODY]
     stall = ip[I_STALL_RESET]
     if delta > 0.0:
@@ -435,6 +473,15 @@ def _emit_row(j, Z, B, solid, vx, vy, clean, qb, kxb, kyb, sxb, syb, tgt, step, 
         else:
             _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
                       alpha, beta, keep, delta, body, 1, stall, j, rlo, rhi, M, False)
+    if solid_here:
+        vxr, vyr = vx[j], vy[j]
+        for i in range(1, nx - 1):
+            if Sc[i]:
+                vxr[i] = 0.0
+                vyr[i] = 0.0
+                qb[i] = 0
+                kxb[i] = 0
+                kyb[i] = 0
     for i in (0, nx - 1):
         a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
         qb[i] = a
@@ -500,10 +547,12 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
         lo = j - L if j - L > j0 else j0
         hi = j + L + 1 if j + L + 1 < j1 else j1
         wsolid = solidcum[hi] - solidcum[lo] != 0
-        clean = (0 < j < ny - 1 and nx >= 3 and not wsolid
-                 and solidcum[j + 2] - solidcum[j - 1] == 0)
-        _emit_row(j, Z, B, solid, vx, vy, clean, qb, kxb, kyb, sxb, syb, tgt, step, key, fp, ip,
-                  lo, hi, M)
+        inner = 0 < j < ny - 1 and nx >= 3
+        masked = inner and solidcum[j + 2] - solidcum[j - 1] != 0
+        here = solidcum[j + 1] - solidcum[j] != 0
+        _emit_row(j, Z, B, solid, vx, vy, inner, masked, here, qb, kxb, kyb, sxb, syb, tgt, step,
+                  key, fp, ip, lo, hi, M)
+        clean = inner and not wsolid
         if want:
             for i in range(nx):
                 dq[j, i] = qb[i]
@@ -520,7 +569,7 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
                 else:
                     a = qb[i]
                     if a != 0:
-                        t = _land(j, i, kyb[i], kxb[i], solid, ny, nx, left, right, top, bottom)
+                        t = _land(j, i, kyb[i], kxb[i], solid, ny, nx, left, right, top, bottom, ip, step)
                         if t < 0:
                             out += a
                         else:
@@ -538,7 +587,7 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
                 if ok:
                     ring[ty & M, tx] += a
                 elif a != 0:
-                    t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom)
+                    t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step)
                     if t < 0:
                         out += a
                     else:

@@ -13,8 +13,12 @@ from chuteflow.kernels.fixedpoint import scalar_to_fixed
 F_ALPHA, F_BETA, F_KEEP, F_DELTA, F_BODY, F_WALLF = range(6)
 N_F = 6
 (I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_STALL_RESET, I_LEFT, I_RIGHT, I_TOP, I_BOTTOM,
- I_INFLOW_Q, I_OUTFLOW_Q, I_SEED) = range(11)
-N_I = 11
+ I_INFLOW_Q, I_OUTFLOW_Q, I_SEED, I_SOLID_LANDING, I_NO_SLIP_RULE) = range(13)
+N_I = 13
+#: rules.solid_landing
+LAND_WALK_BACK, LAND_DEFLECT = 0, 1
+#: boundary.no_slip_rule
+NO_SLIP_ZERO, NO_SLIP_NO_MEMORY = 0, 1
 
 
 @dataclass(frozen=True)
@@ -43,6 +47,8 @@ class StepParams:
     inflow_q: int
     outflow_q: int
     seed: int
+    solid_landing: int = 0   # 0 walk back, 1 deflect along the obstacle face
+    no_slip_rule: int = 0    # 0 v_y = 0 at no-slip wall cells, 1 no velocity memory there
 
     @classmethod
     def from_config(cls, config) -> "StepParams":
@@ -65,6 +71,8 @@ class StepParams:
             left=CODES[b.left], right=CODES[b.right], top=CODES[top], bottom=CODES[b.bottom],
             inflow_q=scalar_to_fixed(inflow), outflow_q=scalar_to_fixed(b.outflow_gradient),
             seed=int(config.run.seed),
+            solid_landing=LAND_WALK_BACK if r.solid_landing.value == "walk_back" else LAND_DEFLECT,
+            no_slip_rule=NO_SLIP_ZERO if b.no_slip_rule.value == "zero" else NO_SLIP_NO_MEMORY,
         )
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -76,4 +84,5 @@ class StepParams:
         i[I_STALL_RESET] = int(self.stall_reset)
         i[I_LEFT], i[I_RIGHT], i[I_TOP], i[I_BOTTOM] = self.left, self.right, self.top, self.bottom
         i[I_INFLOW_Q], i[I_OUTFLOW_Q], i[I_SEED] = self.inflow_q, self.outflow_q, self.seed
+        i[I_SOLID_LANDING], i[I_NO_SLIP_RULE] = self.solid_landing, self.no_slip_rule
         return f, i

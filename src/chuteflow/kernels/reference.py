@@ -43,7 +43,7 @@ def random_uniform(seed: int, step: int, cell: int, stream: int) -> float:
     return float(random_word(seed, step, cell, stream) >> 11) * 2.0 ** -53
 
 
-TIE_X, TIE_Y, NOISE_X, NOISE_Y = 0, 1, 2, 3
+TIE_X, TIE_Y, NOISE_X, NOISE_Y, DEFLECT = 0, 1, 2, 3, 4
 
 
 @dataclass
@@ -161,14 +161,29 @@ class _Grid:
             return ghost_base + p.inflow_q
         return int(B[0, i]) + p.inflow_q
 
-    def landing(self, j, i, ky, kx):
-        """Flat index of the landing cell of hop (ky, kx) from (j, i); None if it left."""
+    def landing(self, j, i, ky, kx, step):
+        """Flat index of the landing cell of hop (ky, kx) from (j, i); None if it left.
+
+        Landing in a solid cell: 'deflect' slides sideways along the landing row to the nearest
+        open cell (own cross-stream direction first, a coin if none); else, and as the
+        fallback, the hop is walked back along its line.
+        """
         ty = wrap_into(j + ky, self.ny, self.top, self.bottom)
         tx = wrap_into(i + kx, self.nx, self.left, self.right)
         if ty is None or tx is None:
             return None
         if not self.solid[ty, tx]:
             return ty * self.nx + tx
+        if self.p.solid_landing == 1:
+            if kx != 0:
+                first = 1 if kx > 0 else -1
+            else:
+                first = 1 if random_word(self.p.seed, step, j * self.nx + i, DEFLECT) & 1 else -1
+            for side in (first, -first):
+                for m in range(1, self.nx):
+                    x = wrap_into(tx + side * m, self.nx, self.left, self.right)
+                    if not self.solid[ty, x]:
+                        return ty * self.nx + x
         longest = max(abs(kx), abs(ky))
         for m in range(longest - 1, 0, -1):
             sx = int(math.copysign((abs(kx) * m) // longest, kx)) if kx else 0
@@ -262,7 +277,7 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
             wx = gx + p.keep * float(vx[j, i])
             wy = gy + p.keep * float(vy[j, i])
             if on_no_slip_wall:
-                wy = 0.0
+                wy = 0.0 if p.no_slip_rule == 0 else gy  # 'zero' or 'no_memory'
             # transfer, Eqs. (2)-(3)
             kx = hop_length(p.beta * wx, p.rounding)
             ky = hop_length(p.beta * wy, p.rounding)
@@ -278,7 +293,7 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
                 moved[j, i] = amount
                 hop_x[j, i], hop_y[j, i] = kx, ky
                 deposits[cell] = deposits.get(cell, 0) - amount
-                deposit(g.landing(j, i, ky, kx), amount)
+                deposit(g.landing(j, i, ky, kx, step), amount)
 
     new_Z = np.array(Z, dtype=np.int64, copy=True)
     flat = new_Z.reshape(-1)
