@@ -26,7 +26,7 @@ SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[Heal
 
 
 @st.composite
-def cases(draw):
+def cases(draw, options=True):
     nx = draw(st.integers(1, 11))
     ny = draw(st.integers(1, 13))
     left, right = draw(st.sampled_from(X_PAIRS))
@@ -50,6 +50,9 @@ def cases(draw):
         f"rules.base_slope={draw(st.sampled_from([0.0, f(-1, 2)]))}",
         f"run.seed={draw(st.integers(0, 2**40))}",
     ]
+    if options:  # named readings of open points (the NumPy yardstick implements the defaults)
+        ov += [f"rules.solid_landing={draw(st.sampled_from(['walk_back', 'deflect']))}",
+               f"boundary.no_slip_rule={draw(st.sampled_from(['zero', 'no_memory']))}"]
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     base = Model(cfg).state.base
@@ -133,6 +136,9 @@ RULE_SETS = {
     "walls_obstacle_inflow": ["boundary.left=wall_friction", "boundary.right=no_slip", "boundary.top=inflow_depth",
                               "boundary.bottom=free_outflow", "rules.wall_friction=0.3", "obstacle.kind=wedge",
                               "obstacle.length=12", "obstacle.width=10"],
+    "deflect_no_memory": ["boundary.left=no_slip", "boundary.right=no_slip", "boundary.no_slip_rule=no_memory",
+                          "rules.solid_landing=deflect", "obstacle.kind=wedge", "obstacle.length=14",
+                          "obstacle.width=12"],
     "stress_free_outflow": ["boundary.left=stress_free", "boundary.right=stress_free", "boundary.top=stress_free",
                             "boundary.bottom=outflow_gradient", "rules.rounding=round", "obstacle.kind=pyramid",
                             "obstacle.length=8", "obstacle.width=8"],
@@ -166,7 +172,7 @@ def test_chute_matches_reference(name):
 
 
 @SETTINGS
-@given(cases())
+@given(cases(options=False))
 def test_numpy_step_matches_reference(case):
     """The benchmark's vectorised NumPy step implements the same rules (bit-identical here)."""
     from chuteflow.kernels.numpy_step import numpy_advance
