@@ -7,7 +7,6 @@ and no traceback (``--debug`` shows it).
 
 from __future__ import annotations
 
-import importlib
 import sys
 from pathlib import Path
 from typing import List, Optional
@@ -119,14 +118,7 @@ def config_validate(config: str = typer.Argument(..., help="TOML file or scenari
 
 
 # verbs implemented in their own modules register themselves on ``app`` when imported
-_VERB_MODULES = ("chuteflow.cli.resume", "chuteflow.cli.reproduce", "chuteflow.cli.analyze",
-                 "chuteflow.cli.plot", "chuteflow.cli.sweep")
-for _m in _VERB_MODULES:
-    try:
-        importlib.import_module(_m)
-    except ModuleNotFoundError as _exc:
-        if _exc.name != _m:
-            raise
+from chuteflow.cli import analyze, plot, reproduce, resume, sweep  # noqa: E402,F401
 
 
 def _click_module():

@@ -26,7 +26,7 @@ def reproduce(
 
     Example: chuteflow reproduce 4 5 --out report --set rules.rough_bottom=false
     """
-    from chuteflow.config import apply_overrides, load_config
+    from chuteflow.config import load_config
     from chuteflow.reproduction.base import cases, run_cases
     from chuteflow.reproduction.report import write_report
 

@@ -57,11 +57,7 @@ def register_case(figure: str, title: str):
 
 def cases() -> dict[str, Case]:
     for mod in _CASE_MODULES:
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
+        importlib.import_module(mod)  # each registers its cases
     return dict(CASES)
 
 

@@ -41,11 +41,7 @@ def _load():
         return
     _loaded = True
     for mod in _PRESET_MODULES:
-        try:
-            importlib.import_module(mod)
-        except ModuleNotFoundError as exc:
-            if exc.name != mod:
-                raise
+        importlib.import_module(mod)  # each registers its presets
 
 
 def scenarios() -> dict[str, Scenario]:
