@@ -116,9 +116,11 @@ def bench_compiled(cfg, threads: int, steps: int, reps: int) -> dict:
     go(2)  # compile / load the cache, settle the window
     dt = best_of(lambda: go(steps), reps)
     ny, nx = cfg.grid.ny, cfg.grid.nx
-    nb = len(compiled._bands(ny, threads, compiled._window_for.get((ny, nx), 3))) - 1
-    held = STATE_BYTES_PER_CELL + compiled.held_bytes(ny, nx, nb) / (ny * nx)
-    return {"rate": ny * nx * steps / dt, "seconds": dt, "steps": steps, "held_bytes_per_cell": held}
+    lay = dict(compiled.last_layout)
+    held = STATE_BYTES_PER_CELL + lay["held_bytes"] / (ny * nx)
+    return {"rate": ny * nx * steps / dt, "seconds": dt, "steps": steps, "held_bytes_per_cell": held,
+            "bands": lay["bands"], "window": lay["window"], "workers": lay["workers"],
+            "spilled_per_cell_update": lay["spilled"] / (ny * nx * steps)}
 
 
 def bench_numpy(cfg, steps: int, reps: int) -> dict:

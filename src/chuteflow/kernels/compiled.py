@@ -25,6 +25,11 @@ Structure (see ``docs/performance.md``): all ``nsteps`` run inside one compiled 
    *spill* array that is touched only where such deposits land.
 3. *merge* (serial, a few rows): halos, spill rows and inlet deposits are added.
 
+With threads, all steps run in one parallel region: persistent workers claim (step, band) items
+from a shared atomic counter, wait until the item's step is open, and the worker that finishes a
+step's last band merges it and opens the next (:func:`_worker`); no thread start-up per step.
+Grids under ``PARALLEL_MIN_CELLS`` cells run on one thread.
+
 Every deposit is an integer add, and integer addition is associative: the result does not
 depend on the order of the adds, on the number of bands or threads, or on the window ``L``.
 """
@@ -86,6 +91,41 @@ def _atomic_add(typingctx, arr, idx, val):
         ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i], wraparound=False)
         builder.atomic_rmw("add", ptr, v, "monotonic")
         return context.get_dummy_value()
+
+    return sig, codegen
+
+
+@intrinsic
+def _fetch_add(typingctx, arr, idx, val):
+    """Atomically ``old = arr[idx]; arr[idx] += val``; returns ``old`` (sequentially consistent)."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.int64):
+        return None
+    sig = types.int64(arr, idx, val)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty, valty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        i = context.cast(builder, args[1], idxty, types.intp)
+        v = context.cast(builder, args[2], valty, types.int64)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i], wraparound=False)
+        return builder.atomic_rmw("add", ptr, v, "seq_cst")
+
+    return sig, codegen
+
+
+@intrinsic
+def _load_acquire(typingctx, arr, idx):
+    """``arr[idx]`` as an atomic load with acquire ordering (for spin waits)."""
+    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.int64):
+        return None
+    sig = types.int64(arr, idx)
+
+    def codegen(context, builder, signature, args):
+        aryty, idxty = signature.args
+        ary = context.make_array(aryty)(context, builder, args[0])
+        i = context.cast(builder, args[1], idxty, types.intp)
+        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i], wraparound=False)
+        return builder.load_atomic(ptr, "acquire", 8)
 
     return sig, codegen
 
@@ -681,33 +721,70 @@ def _merge(Z, bands, H, S, touched, qin, tin, L):
     return out
 
 
+#: libc's sched_yield: a waiting worker gives its core away (matters on a loaded machine)
+_sched_yield = types.ExternalFunction("sched_yield", types.int32())
+
+# control words of the persistent workers
+_C_CLAIM, _C_DONE, _C_STEP, _C_INFLOW, _C_OUT, _C_FAR = range(6)
+
+
+@njit(**_OPTS)
+def _worker(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum, ring, H, S,
+            touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, ctl, outb, farb):
+    """One worker of :func:`_run_parallel`: claims (step, band) items in order from a shared
+    counter; waits until the item's step is open (the previous step merged); the worker that
+    finishes the last band of a step merges it and runs the next step's inlet. A worker never
+    waits on an item nobody has claimed, so any number of running workers (even one) finishes."""
+    nb = bands.shape[0] - 1
+    seed = ip[I_SEED]
+    while True:
+        c = _fetch_add(ctl, _C_CLAIM, 1)
+        s = c // nb
+        if s >= nsteps:
+            return
+        b = c - s * nb
+        spins = 0
+        while _load_acquire(ctl, _C_STEP) < s:
+            spins += 1
+            if spins > 64:
+                _sched_yield()
+        step = step0 + s
+        key = _step_key(seed, step)
+        o, f = _band(bands[b], bands[b + 1], Z, B, solid, vx, vy, solidcum, ring[b], H[b], S,
+                     touched, qb[b], kxb[b], kyb[b], sxb[b], syb[b], tgt[b], L, step, key, fp, ip,
+                     want and s == nsteps - 1, dq, dkx, dky)
+        outb[b] = o
+        farb[b] = f
+        if _fetch_add(ctl, _C_DONE, 1) == (s + 1) * nb - 1:
+            # last band of step s: merge it, open step s + 1
+            out = _merge(Z, bands, H, S, touched, qin, tin, L)
+            far = 0
+            for k in range(nb):
+                out += outb[k]
+                far += farb[k]
+            ctl[_C_OUT] += out
+            ctl[_C_FAR] += far
+            if s + 1 < nsteps:
+                ctl[_C_INFLOW] += _inlet(Z, B, solid, vin, fp, ip, qin, tin)
+            _fetch_add(ctl, _C_STEP, 1)
+
+
 @njit(parallel=True, **_OPTS)
 def _run_parallel(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum, ring, H,
-                  S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats):
+                  S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats,
+                  nworkers):
+    """All ``nsteps`` in one parallel region: ``nworkers`` persistent workers (one per thread)
+    share the (step, band) items; no thread start-up per step."""
     nb = bands.shape[0] - 1
     outb = np.zeros(nb, dtype=np.int64)
     farb = np.zeros(nb, dtype=np.int64)
-    inflow = 0
-    out = 0
-    far = 0
-    seed = ip[I_SEED]
-    for s in range(nsteps):
-        step = step0 + s
-        key = _step_key(seed, step)
-        last = want and s == nsteps - 1
-        inflow += _inlet(Z, B, solid, vin, fp, ip, qin, tin)
-        for b in prange(nb):
-            o, f = _band(bands[b], bands[b + 1], Z, B, solid, vx, vy, solidcum, ring[b], H[b], S,
-                         touched, qb[b], kxb[b], kyb[b], sxb[b], syb[b], tgt[b], L, step, key, fp, ip,
-                         last, dq, dkx, dky)
-            outb[b] = o
-            farb[b] = f
-        out += _merge(Z, bands, H, S, touched, qin, tin, L)
-        for b in range(nb):
-            out += outb[b]
-            far += farb[b]
-    stats[0] = far
-    return inflow, out
+    ctl = np.zeros(8, dtype=np.int64)
+    ctl[_C_INFLOW] = _inlet(Z, B, solid, vin, fp, ip, qin, tin)
+    for w in prange(nworkers):
+        _worker(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum, ring, H, S,
+                touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, ctl, outb, farb)
+    stats[0] = ctl[_C_FAR]
+    return ctl[_C_INFLOW], ctl[_C_OUT]
 
 
 @njit(**_OPTS)
@@ -736,6 +813,9 @@ def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solid
 
 #: grids smaller than this run on one thread (results are the same on any number)
 PARALLEL_MIN_CELLS = 1 << 16
+
+#: the layout of the last call (for benchmarks): bands, window, workers, held_bytes, spilled
+last_layout: dict = {}
 
 # the window used for a grid shape, adapted between calls from how many deposits spilled
 _window_for: dict = {}
@@ -777,7 +857,7 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     # a parallel region costs a thread wake-up per step (microseconds on an idle machine, far
     # more on a loaded one): below PARALLEL_MIN_CELLS one thread is faster
     nthreads = numba.get_num_threads() if parallel and ny * nx >= PARALLEL_MIN_CELLS else 1
-    nb = int(bands) if bands is not None else nthreads
+    nb = int(bands) if bands is not None else (2 * nthreads if nthreads > 1 else 1)
     band_edges = _bands(ny, nb, L)
     nb = band_edges.shape[0] - 1
     solidcum = np.zeros(ny + 1, dtype=np.int64)
@@ -798,10 +878,14 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     dkx = np.zeros(shape if want else (1, 1), dtype=np.int32)
     dky = np.zeros(shape if want else (1, 1), dtype=np.int32)
     stats = np.zeros(4, dtype=np.int64)
-    run = _run_parallel if (parallel and nb > 1 and (nthreads > 1 or bands is not None)) else _run_serial
-    inflow, out = run(Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip, L, band_edges,
-                      solidcum, ring, H, S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq,
-                      dkx, dky, stats)
+    args = (Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip, L, band_edges, solidcum, ring,
+            H, S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats)
+    if parallel and nb > 1 and (nthreads > 1 or bands is not None):
+        inflow, out = _run_parallel(*args, max(2, nthreads))
+    else:
+        inflow, out = _run_serial(*args)
+    last_layout.update(bands=nb, window=L, workers=max(2, nthreads) if nb > 1 else 1,
+                       held_bytes=held_bytes(ny, nx, nb, L), spilled=int(stats[0]))
     if window is None:
         # widen the window when many deposits spilled past it (more than 1 in 200 cell-updates)
         if stats[0] * 200 > ny * nx * nsteps and L < _WINDOWS[-1] and ny > 4 * L + 4:
