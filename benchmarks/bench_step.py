@@ -183,13 +183,13 @@ def main(argv=None) -> int:
     info = {"python": sys.version.split()[0], "numba": numba.__version__, "numpy": np.__version__,
             "machine": platform.processor() or platform.machine(), "cpus": os.cpu_count(),
             "command": " ".join([Path(sys.argv[0]).name, *(argv if argv is not None else sys.argv[1:])]),
-            "date": time.strftime("%Y-%m-%d %H:%M:%S")}
+            "date": time.strftime("%Y-%m-%d %H:%M:%S"), "loadavg_start": os.getloadavg()}
     try:
         info["cpu"] = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
     except (OSError, StopIteration):
         pass
     print(f"# chuteflow step benchmark  {info['date']}  {info.get('cpu', '')}  cpus={info['cpus']}  numba {info['numba']}")
-    bw_n = 1 << (22 if quick else 26)  # 3 x 32 MB (quick) or 3 x 512 MB (beyond any cache)
+    bw_n = 1 << 26  # 3 x 512 MB: beyond the last-level cache
     bw = {t: bandwidth(t, bw_n, reps) for t in threads}
     for t, b in bw.items():
         print(f"# bandwidth {t} thread(s): copy {b['copy']:.1f}  triad {b['triad']:.1f}  in-place update {b['update']:.1f} GB/s"
@@ -239,6 +239,9 @@ def main(argv=None) -> int:
     st = startup()
     print(f"# start-up (cache warm): fresh process to end of first step {st['second']['import_to_first_step_s']:.2f} s "
           f"(process wall {st['second']['process_wall_s']:.2f} s; first run {st['first']['process_wall_s']:.2f} s)")
+    info["loadavg_end"] = os.getloadavg()
+    print(f"# load average (1, 5, 15 min) at start {info['loadavg_start']}, at end {info['loadavg_end']} "
+          f"on {info['cpus']} cpus: other work on the machine shares these cores")
     targets = check_targets(rows, bw)
     json_out = {"info": info, "bytes_per_cell_update": BYTES_PER_CELL, "bandwidth_GBps": bw, "rows": rows,
                 "paper_case": paper, "startup": st, "targets": targets}
