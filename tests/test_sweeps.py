@@ -256,6 +256,8 @@ def test_restart_with_a_different_sweep_is_refused(tmp_path):
         sweep(base(), {"rules.delta": [0.0, 0.1]}, measures=["mean_depth"], out=out, executor="serial")
     with pytest.raises(ChuteflowError, match="different sweep"):
         sweep(base(), {"rules.delta": [0.0]}, measures=["mean_speed"], out=out, executor="serial")
+    # the compute threads do not change a result: resuming with others is fine
+    sweep(base(**{"run.threads": 2}), {"rules.delta": [0.0]}, measures=["mean_depth"], out=out, executor="serial")
     ds = sweep(base(), {"rules.delta": [0.0, 0.1]}, measures=["mean_depth"], out=out, executor="serial", overwrite=True)
     assert summary(ds)["done"] == 2
     (tmp_path / "plain").mkdir()
@@ -297,7 +299,7 @@ def test_a_killed_sweep_leaves_finished_points_and_resumes(tmp_path):
             proc.kill()
     part = open_sweep(out)
     counts = summary(part)
-    assert counts["done"] >= 2 and counts["missing"] >= 1, counts  # killed mid-sweep
+    assert counts["done"] >= 2 and counts["missing"] >= 1, (counts, set(part["error"].values))  # killed mid-sweep
     rerun = []
     cfg = load_config("periodic", overrides=over)
     ds = sweep(cfg, vary, measures=MEASURES, out=out, executor="serial", on_result=lambda r: rerun.append(r.index))

@@ -21,7 +21,7 @@ import itertools
 import json
 import math
 import typing
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from decimal import Decimal, InvalidOperation
 from typing import Any, Iterable, Iterator, Mapping, Sequence
 
@@ -237,7 +237,6 @@ class SweepSpec:
     seeds: int | None = None
     sweep_seed: int = 0
     common_seed: bool = False
-    _cache: dict = field(default_factory=dict, compare=False, repr=False)
 
     @classmethod
     def build(cls, config, vary, *, seeds: int | None = None, seed: int | None = None,

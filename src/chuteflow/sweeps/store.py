@@ -36,6 +36,8 @@ LAYOUT = 1
 MARK = "chuteflow_sweep"
 FIELDS = ("depth", "surface", "solid")
 STATUS = ("missing", "done", "failed")
+#: run settings that do not change a point's result (a sweep may be resumed with others)
+_NO_EFFECT = {"threads", "output_every", "output_steps", "format", "velocity", "flux", "checkpoint_every"}
 
 
 def is_sweep_store(path) -> bool:
@@ -166,7 +168,9 @@ class SweepStore:
 
 def identity(spec, measures, fields) -> dict:
     """What makes two sweeps the same sweep (compared when a store is reopened)."""
-    return {"layout": LAYOUT, "base_config": spec.base.to_dict(), **spec.describe(),
+    base = spec.base.to_dict()
+    base["run"] = {k: v for k, v in base["run"].items() if k not in _NO_EFFECT}
+    return {"layout": LAYOUT, "base_config": base, **spec.describe(),
             "measures": [m.describe() for m in measures], "fields": list(fields)}
 
 
