@@ -65,9 +65,17 @@ def test_fig6_chevrons(tmp_path):
     assert late.holds, late.measured
     for side in ("left", "right"):
         assert late.measured[side]["lam"] and late.measured[side]["angle"] > 0
-    # at the caption's 500 steps no ridge line has formed yet (not reproduced, docs/reproduction.md)
+    # at the caption's 500 steps, under the preset's no-slip reading (no_memory)
+    early = _by_start(res, "upstream-pointing (Lambda) chevrons near both walls at the caption's")
+    assert early.holds, early.measured
+
+
+def test_fig6_default_no_slip_reading_has_no_chevrons_at_500_steps(tmp_path):
+    # the default no-slip reading (v_y = 0 at the wall points): no line yet at 500 steps
+    res = _run("6", tmp_path, ["boundary.no_slip_rule=zero"])
     early = _by_start(res, "upstream-pointing (Lambda) chevrons near both walls at the caption's")
     assert early.holds is False
+    assert early.measured["lambda_lines"] == {"left": 0, "right": 0}
 
 
 @pytest.mark.xfail(reason="Fig. 7 not reproduced: the near-wall ridge is wall-parallel and does not move away (docs/reproduction.md)", strict=False)

@@ -27,6 +27,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 from scipy.signal import find_peaks
 
+from chuteflow.analysis import lattice_vectors
 from chuteflow.analysis.stripes import crests_and_troughs, measure_stripes
 from chuteflow.config import load_config
 from chuteflow.model import Model
@@ -60,30 +61,33 @@ def _model(name: str, overrides, extra=()) -> Model:
     return Model(cfg)
 
 
-def _image(path: Path, panels, *, cmap="viridis", dev=False, suptitle=""):
+def _surface_image(path: Path, panels, *, suptitle="", view3d=None, vert_exag=1.0):
+    """Surface views like the paper's figures (:mod:`chuteflow.plotting`): a shaded relief of
+    each ``(title, depth)`` panel (depth with the best-fit plane removed, so that waves on the
+    inclined bed show), and optionally a 3D view of ``view3d = (title, depth)``."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, axes = plt.subplots(1, len(panels), figsize=(3.6 * len(panels), 4.2), squeeze=False)
-    for ax, (title, a) in zip(axes[0], panels):
-        a = np.asarray(a, float)
-        if dev:
-            a = a - np.median(a, axis=1, keepdims=True)
-            lim = max(float(np.percentile(np.abs(a), 99)), 1e-9)
-            im = ax.imshow(a, origin="upper", aspect="auto", cmap="RdBu_r", vmin=-lim, vmax=lim)
-        else:
-            im = ax.imshow(a, origin="upper", aspect="auto", cmap=cmap)
-        ax.set_title(title, fontsize=9)
+    from chuteflow.plotting import relief, save_figure, surface3d
+
+    n = len(panels) + (1 if view3d is not None else 0)
+    fig = plt.figure(figsize=(3.8 * n, 4.4))
+    for k, (title, a) in enumerate(panels):
+        ax = fig.add_subplot(1, n, k + 1)
+        relief(ax, np.asarray(a, float), detrend=True, vert_exag=vert_exag, colorbar=False, title=title)
+        ax.set_aspect("auto")
         ax.set_xlabel("x (cross-stream)")
         ax.set_ylabel("y (downstream)")
-        fig.colorbar(im, ax=ax, shrink=0.8)
+    if view3d is not None:
+        ax = fig.add_subplot(1, n, n, projection="3d")
+        surface3d(ax, np.asarray(view3d[1], float), title=view3d[0])
     if suptitle:
         fig.suptitle(suptitle, fontsize=9)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=80)
+    save_figure(fig, path, dpi=80)
     plt.close(fig)
     return path
 
@@ -347,7 +351,8 @@ def run_fig5(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
               "correlation of v_x with the cross-stream depth gradient; > 0.5: toward the crests"),
     ]
     images = {
-        "Fig. 5b: depth after 1500 steps (141 x 100, phi 1.01, delta 10)": _image(out_dir / "fig5b_depth.png", [("depth", d)]),
+        "Fig. 5b: surface after 1500 steps (141 x 100, phi 1.01, delta 10): relief and 3D view":
+            _surface_image(out_dir / "fig5b_depth.png", [("depth (relief)", d)], view3d=("depth", d)),
     }
     images["Fig. 5c: velocity profiles across the stripes"] = _profiles_image(out_dir / "fig5c_profiles.png", prof, vx, vy, ct)
     notes = (f"base slope {m.config.rules.base_slope:.4f} (phi {m.config.rules.phi}); "
@@ -419,7 +424,9 @@ def run_fig6(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
             bool(holds),
             "ridge lines in the band notch_width+3 .. nx/4 from each wall; the most prominent line near each wall must lean upstream away from the wall"))
         panels.append((f"{steps} steps", d[:, : cfg.grid.nx // 4]))
-    images = {"Fig. 6: depth minus row median near the left wall": _image(out_dir / "fig6_chevrons.png", panels, dev=True)}
+    images = {"Fig. 6: shaded relief of the depth near the left wall":
+              _surface_image(out_dir / "fig6_chevrons.png", panels, vert_exag=4.0,
+                             view3d=(f"{late} steps, whole chute", d))}
     notes = f"base slope {cfg.rules.base_slope:.4f} (phi {cfg.rules.phi}); inlet {cfg.boundary.top.value}"
     return CaseResult("6", "Upstream-pointing chevrons near no-slip walls", claims, images, notes, time.perf_counter() - t0)
 
@@ -463,7 +470,7 @@ def run_fig7(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
               meas, bool(near), f"each within {tol} deg of the paper's value"),
     ]
     images = {"Fig. 7: depth minus row median near the left wall at the three snapshots":
-              _image(out_dir / "fig7_snapshots.png", panels, dev=True)}
+              _surface_image(out_dir / "fig7_snapshots.png", panels, vert_exag=4.0)}
     notes = f"base slope {cfg.rules.base_slope:.4f} (phi {cfg.rules.phi}); inlet {cfg.boundary.top.value}"
     return CaseResult("7", "Chevron angle and distance from the wall over time", claims, images, notes,
                       time.perf_counter() - t0)
@@ -487,12 +494,23 @@ def run_fig8(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     # a lattice repeats: at least three periods in each direction (wavelength <= n/3 after the
     # sub-bin refinement, which may move a peak bin's wavelength a little)
     nyi, nxi = d.shape[0] - 10, d.shape[1]
+    # second opinion: the 2-D spectrum's two strongest non-collinear peaks
+    # (analysis.lattice_vectors); it accepts periods of < 1.5 repeats, so a lattice also needs
+    # >= 3 repeats of each period here (informational; the verdict is the 1-D criterion below)
+    lv = lattice_vectors(d[5:-5], periodic=(False, periodic))
+    rep_y = nyi / lv.period_y if np.isfinite(lv.period_y) and lv.period_y > 0 else 0.0
+    rep_x = nxi / lv.period_x if np.isfinite(lv.period_x) and lv.period_x > 0 else 0.0
+    meas.update({"lv_period_y": round(float(lv.period_y), 2), "lv_period_x": round(float(lv.period_x), 2),
+                 "lv_order": round(float(lv.order), 3), "lv_balance": round(float(lv.balance), 3),
+                 "lv_repeats": [round(rep_y, 2), round(rep_x, 2)],
+                 "lv_lattice_3_repeats": bool(lv.is_lattice and rep_y >= 3 and rep_x >= 3)})
     holds = (cross.power_fraction >= T and stream.power_fraction >= T
              and cross.wavelength <= nxi / 3 and stream.wavelength <= nyi / 3)
     claims = [Claim("8", "the pattern is ordered on a streamwise and a cross-stream lattice",
                     "scales aligned in both a streamwise and a cross-stream lattice (Fig. 8)", meas, bool(holds),
                     f"dominant cross-stream and streamwise modes each hold >= {T} of their spectrum, each with >= 3 periods in the domain")]
-    images = {"Fig. 8: depth": _image(out_dir / "fig8_depth.png", [("depth", d), ("minus row median", d - np.median(d, axis=1, keepdims=True))])}
+    images = {"Fig. 8: surface (relief and 3D view)":
+              _surface_image(out_dir / "fig8_depth.png", [("depth (relief)", d)], view3d=("depth", d), vert_exag=2.0)}
     notes = f"base slope {cfg.rules.base_slope:.4f} (phi {cfg.rules.phi})"
     return CaseResult("8", "Scales: a pattern on a streamwise and a cross-stream lattice", claims, images, notes,
                       time.perf_counter() - t0)

@@ -38,12 +38,17 @@ register(
 # ghost row 10 above the surface of row 0 (inflow_gradient 10, the continual inflow of
 # section 2.3); the literal reading (inflow_height 10 above the base) starves a bed of depth 50,
 # which then drains and stalls (docs/reproduction.md, Fig. 6).
+# No-slip reading: boundary.no_slip_rule = "no_memory" (the wall points answer only the current
+# slope, without the viscous memory of Eq. 4). Under the default "zero" reading (v_y = 0 at the
+# wall points) no chevron has formed by the caption's 500 steps; under "no_memory" Lambda
+# chevrons leave the notches by then (docs/reproduction.md, Fig. 6, has both sets of numbers).
 register(
     "fig6", figure="6", base="chute",
     description="Fig. 6: smooth chute, no-slip walls, bed depth 50 with three notches per wall, phi 1.05: chevrons",
     grid={"nx": 310, "ny": 200},
     rules={"phi": 1.05, "incline": "base", "delta": 0.0},
-    boundary={"left": "no_slip", "right": "no_slip", "top": "inflow_gradient", "inflow_gradient": 10.0},
+    boundary={"left": "no_slip", "right": "no_slip", "no_slip_rule": "no_memory",
+              "top": "inflow_gradient", "inflow_gradient": 10.0},
     initial={"kind": "flat", "depth": 50.0, "wall_notches": 3, "notch_length": 20, "notch_width": 5,
              "notch_depth": 25.0},
     run={"steps": 500},
