@@ -16,20 +16,33 @@ _KINDS = "relief, surface3d, depth, histogram, profiles, spacetime"
 
 @app.command()
 def plot(
-    run: Path = typer.Argument(..., help="a run output (.nc or .zarr)"),
+    run: Path = typer.Argument(..., help="a run output (.nc or .zarr), or a sweep store (drawn as a regime diagram)"),
     out: Path = typer.Option(..., "--out", "-o", help="figure file: .png, .pdf or .svg"),
     kind: str = typer.Option("relief", "--kind", "-k", help=f"what to draw: {_KINDS}"),
     time: Optional[int] = typer.Option(None, "--time", "-t", help="step of the snapshot (default: the last)"),
     dpi: int = typer.Option(150, "--dpi", help="resolution of PNG output", min=10, max=2400),
     detrend: bool = typer.Option(False, "--detrend", help="relief: subtract the best-fit plane (bumps on a chute)"),
+    measure: Optional[str] = typer.Option(None, "--measure", help="sweep store: the measure to draw (default: the first)"),
 ):
     """Draw one figure of a run: shaded relief, 3D surface, depth map (obstacles drawn),
     slope histogram, velocity profiles or space-time diagram.
+
+    A sweep store (``chuteflow sweep``) is drawn as a regime diagram over its varied keys.
 
     Example: chuteflow plot fig4.nc --kind depth --out fig4-depth.pdf --time 5000
     """
     from chuteflow.plotting import KINDS, save_figure, snapshot_figure
     from chuteflow.plotting.save import FIGURE_FORMATS, check_writable
+    from chuteflow.sweeps import is_sweep_store
+
+    if is_sweep_store(run):
+        from chuteflow.sweeps import plot_sweep
+
+        check_writable(out, FIGURE_FORMATS)
+        plot_sweep(run, out, measure=measure, dpi=dpi)
+        if not _STATE.get("quiet"):
+            typer.echo(f"wrote {out}")
+        return
 
     if kind not in KINDS:
         raise ChuteflowError(f"--kind '{kind}' is not one of {', '.join(KINDS)}")
@@ -46,7 +59,7 @@ def plot(
 
 @app.command()
 def animate(
-    run: Path = typer.Argument(..., help="a run output (.nc or .zarr)"),
+    run: Path = typer.Argument(..., help="a run output (.nc or .zarr), or a sweep store (drawn as a regime diagram)"),
     out: Path = typer.Option(..., "--out", "-o", help="animation file: .mp4 (ffmpeg from imageio-ffmpeg) or .gif"),
     kind: str = typer.Option("relief", "--kind", "-k", help="relief (hill-shaded height) or depth"),
     fps: float = typer.Option(10.0, "--fps", help="frames (snapshots) per second"),
