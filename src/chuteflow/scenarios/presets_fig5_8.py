@@ -69,6 +69,8 @@ register(
 # reduced-height sections per wall, constant inlet head 10), scaled to 75 x 75 (notches 10 long).
 # Section 5 links the scales to higher inclinations, where "the vortices [chevrons] do not die
 # out ... but instead join together and persist". 2000 steps (the caption gives none).
+# Inherits Fig. 6's no-slip reading (no_memory). Rough-bottom and initial-noise set-ups were tried
+# too and give no lattice either (docs/reproduction.md, Fig. 8).
 register(
     "fig8", figure="8", base="fig6",
     description="Fig. 8: the notched no-slip chute of Fig. 6 on 75x75 at phi 1.16, no diffusion: 'scales'",
