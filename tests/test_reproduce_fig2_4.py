@@ -145,7 +145,7 @@ def test_fig2_fast(tmp_path):
     assert low.holds, low.measured
     total = [v for k, v in c.items() if "total" in k][0]
     assert not total.holds and total.measured["total_cutoff_over_inv_beta"] > 1.5  # Eq. 3 vs the text
-    assert all(p.exists() for p in r.images.values())
+    assert len(r.images) == 2 and all(p.exists() for p in r.images.values())
 
 
 def test_fig2_claims_fail_without_transport(tmp_path):
@@ -156,8 +156,15 @@ def test_fig2_claims_fail_without_transport(tmp_path):
 
 def test_fig3_fast(tmp_path):
     r = cases()["3"].run(tmp_path, fast=True, overrides=[])
-    bad = [(c.claim, c.measured) for c in r.claims if not c.holds]
+    c = _claims(r)
+    contrast = [v for k, v in c.items() if "compared with" in k][0]
+    bad = [(k, v.measured) for k, v in c.items() if not v.holds and v is not contrast]
     assert not bad, bad
+    # three seeds; the contrast |v(3)| < |v(5)| is reported, not asserted: it is not resolved
+    # across seeds in the full run (docs/reproduction.md, Fig. 3)
+    assert len(contrast.measured["per_seed_g0_3"]) == 3 and len(contrast.measured["per_seed_g0_5"]) == 3
+    assert contrast.measured["std_error_of_difference"] > 0
+    assert all(p.exists() for p in r.images.values()) and len(r.images) == 2
 
 
 def test_fig3_claims_fail_without_body_force(tmp_path):
@@ -183,22 +190,54 @@ def fig4_fast(tmp_path_factory):
             os.environ["CHUTEFLOW_CACHE"] = old
 
 
+def test_fig4_classifier_regimes():
+    """The regime classifier on synthetic fields: each regime from the state it is defined by."""
+    from chuteflow.reproduction.fig2_4 import _front
+
+    ny, nx, h0 = 60, 21, 10.0
+    solid = np.zeros((ny, nx), bool)
+    solid[40:50, 10] = True                      # tip at row 40 on column 10
+    flat = np.full((ny, nx), h0)
+
+    def with_zone(rows):
+        d = flat.copy()
+        d[40 - rows:40, 10] = 2 * h0
+        return d
+
+    assert _front(flat, solid, h0, moving=1.0)["regime"] == "no_shock"
+    assert _front(flat, solid, h0, moving=0.1)["regime"] == "stalled"
+    assert _front(with_zone(2), solid, h0, moving=1.0)["regime"] == "attached"
+    f = _front(with_zone(15), solid, h0, moving=1.0)
+    assert (f["regime"], f["standoff"], f["front_y"]) == ("detached", 15.0, 25)
+    assert _front(with_zone(39), solid, h0, moving=1.0)["regime"] == "subsonic"
+    d = with_zone(15)
+    d[30, 10] = 1.5 * h0                          # a dip inside the zone: one wave
+    assert _front(d, solid, h0, moving=1.0)["waves"] == 1
+
+
 def test_fig4_fast(fig4_fast):
     r = fig4_fast
     c = _claims(r)
-    assert len(c) == 4
+    assert len(c) == 6
     for claim in c.values():
         assert claim.measured is not None
+    first = [v for k, v in c.items() if k.startswith("at phi = 1.09")][0].measured
+    assert first["reading"] == "walk_back" and "deflect_regime" in first
     sweep = [v for k, v in c.items() if k.startswith("subsonic")][0].measured["sweep"]
     regimes = [s[1] for s in sweep]
     # what the model does show: the disturbance reaches the inlet at low phi, stands off at high phi
     assert regimes[0] == "subsonic" and regimes[-1] == "detached"
     standoffs = [s[2] for s in sweep]
     assert standoffs[-1] < standoffs[0]
+    fan = [v for k, v in c.items() if "expansion fan" in k][0]
+    assert fan.holds, fan.measured
+    assert "chuteflow.sweeps" in r.notes
+    assert len(r.images) == 3 and all(p.exists() for p in r.images.values())
 
 
-@pytest.mark.xfail(reason="not reproduced: the deposit in front of the wedge reaches the inlet at phi 1.09 "
-                          "and no swept phi gives an attached shock (docs/reproduction.md, Fig. 4)", strict=False)
+@pytest.mark.xfail(reason="not reproduced under either solid_landing reading: the deposit in front of the wedge "
+                          "reaches the inlet at phi 1.09 and no swept phi gives an attached shock "
+                          "(docs/reproduction.md, Fig. 4)", strict=False)
 def test_fig4_paper_claims_hold(fig4_fast):
     r = fig4_fast
     assert all(c.holds for c in r.claims), [(c.claim, c.measured) for c in r.claims]

@@ -92,22 +92,33 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     ]
     images = {}
     try:
-        fig, (a1, a2) = _figure(2)
-        im = a1.imshow(z1, cmap="terrain", origin="upper")
-        a1.set_title(f"surface after {cfg.run.steps} steps")
-        fig.colorbar(im, ax=a1)
-        bins = np.linspace(0, max(comp0.max(), total1.max()) * 1.02, 60)
-        a2.hist(comp0.ravel(), bins=bins, alpha=0.4, label="initial, max(s_X,s_Y)")
-        a2.hist(comp1.ravel(), bins=bins, alpha=0.7, label="relaxed, max(s_X,s_Y)")
-        a2.hist(total1.ravel(), bins=bins, histtype="step", color="k", label="relaxed, |s_X|+|s_Y|")
-        a2.axvline(crit, color="r", ls="--", label="1/beta")
-        a2.legend(fontsize=7)
-        a2.set_xlabel("slope (h.u./cell)")
-        images["Fig. 2: relaxed surface and slope histograms"] = _save_png(fig, Path(out_dir) / "fig2.png")
-    except Exception:  # images are a courtesy; claims do not depend on them
-        pass
+        from chuteflow.plotting import relief, save_figure, slope_histogram, surface3d
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        from matplotlib.figure import Figure
+
+        fig = Figure(figsize=(11, 4.6))
+        surface3d(fig.add_subplot(1, 2, 1, projection="3d"), z0, title="initial surface (5 Fourier modes)")
+        surface3d(fig.add_subplot(1, 2, 2, projection="3d"), z1, title=f"relaxed, {cfg.run.steps} steps")
+        images["Fig. 2: initial and relaxed surface (3D, like the paper's Fig. 2 top)"] = \
+            save_figure(fig, out / "fig2_surface.png", dpi=80)
+        fig, (a1, a2) = _figure(2, size=(6.0, 4.0))
+        relief(a1, z1, title=f"relaxed surface, shaded relief ({cfg.run.steps} steps)")
+        slope_histogram(a2, z1, periodic=periodic, beta=beta, bins=60,
+                        title="slopes: relaxed total (grey), steepest axis (lines)")
+        a2.hist(comp0.ravel(), bins=60, histtype="step", color="tab:blue", label="initial, max(s_X, s_Y)")
+        a2.hist(comp1.ravel(), bins=60, histtype="step", color="k", label="relaxed, max(s_X, s_Y)")
+        a2.legend(fontsize=7, frameon=False)
+        images["Fig. 2: relaxed surface and slope histograms (paper's Fig. 2 bottom)"] = \
+            save_figure(fig, out / "fig2.png", dpi=80)
+    except Exception as exc:  # images are a courtesy; claims do not depend on them
+        images = {}
+        cfg_note = f"; images failed: {type(exc).__name__}: {exc}"
+    else:
+        cfg_note = ""
     return CaseResult("2", "Angle of repose (Fig. 2)", claims, images,
-                      notes=f"{cfg.grid.nx}x{cfg.grid.ny}, {cfg.run.steps} steps, beta={beta}, alpha={cfg.rules.alpha}, delta={cfg.rules.delta}",
+                      notes=f"{cfg.grid.nx}x{cfg.grid.ny}, {cfg.run.steps} steps, beta={beta}, alpha={cfg.rules.alpha}, delta={cfg.rules.delta}" + cfg_note,
                       elapsed_s=time.perf_counter() - t0)
 
 
@@ -155,75 +166,156 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
             "depth": d_end, "spacetime": st}
 
 
+_SEEDS3 = (0, 1, 2)
+
+
+def _seedstats(rs: list[dict], key: str) -> tuple[float, float, list]:
+    """Mean, standard error of the mean, and the per-seed values of ``key``."""
+    v = np.array([r[key] for r in rs], dtype=float)
+    se = float(v.std(ddof=1) / np.sqrt(v.size)) if v.size > 1 else 0.0
+    return float(v.mean()), se, [_f(x) for x in v]
+
+
 @register_case("3", "Flow at increasing inclination: smooth, stationary bumps, upstream-travelling bumps")
 def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     t0 = time.perf_counter()
-    r = {k: _fig3_run(f"fig3{k}", fast=fast, overrides=overrides) for k in "abc"}
-    a, b, c = r["a"], r["b"], r["c"]
+    runs = {k: [_fig3_run(f"fig3{k}", fast=fast, overrides=[f"run.seed={sd}", *overrides]) for sd in _SEEDS3]
+            for k in "abc"}
+    r = {k: v[0] for k, v in runs.items()}  # seed 0: the images
+    st = {k: {q: _seedstats(runs[k], q) for q in ("flux", "rel_rough", "r_mid", "r_end", "growth",
+                                                   "bump_velocity", "grain_speed")} for k in "abc"}
+    m = {k: {q: v[0] for q, v in st[k].items()} for k in "abc"}
     tol = 0.05  # cells/step: the bump_velocity default of chuteflow.analysis
     smooth_max = 0.1  # rms roughness / mean depth
+    va, vb, vc = (st[k]["bump_velocity"] for k in "abc")
+    diff = abs(vc[0]) - abs(vb[0])
+    se_diff = float(np.hypot(vb[1], vc[1]))
+    seeds = f"mean over seeds {list(_SEEDS3)}"
     claims = [
         Claim("3", "g0 = 1: smooth steady flow", "smooth surface, steady",
-              {"flux": _f(a["flux"]), "rms_over_depth": _f(a["rel_rough"]), "rms_mid": _f(a["r_mid"]), "rms_end": _f(a["r_end"])},
-              bool(a["flux"] > 0 and a["rel_rough"] < smooth_max and a["r_end"] < 1.5 * a["r_mid"] + 1e-9),
-              f"flows (flux > 0), rms roughness < {smooth_max} x mean depth, not growing between mid-run and end"),
+              {"flux": _f(m["a"]["flux"]), "rms_over_depth": _f(m["a"]["rel_rough"]),
+               "rms_over_depth_per_seed": st["a"]["rel_rough"][2], "rms_mid": _f(m["a"]["r_mid"]),
+               "rms_end": _f(m["a"]["r_end"])},
+              bool(all(x["flux"] > 0 and x["rel_rough"] < smooth_max and x["r_end"] < 1.5 * x["r_mid"] + 1e-9
+                       for x in runs["a"])),
+              f"in every seed: flows (flux > 0), rms roughness < {smooth_max} x mean depth, not growing between "
+              "mid-run and end"),
         Claim("3", "g0 = 3: small bumps grow", "bumps grow",
-              {"growth_rate_per_step": _f(b["growth"], 5), "rms_over_depth": _f(b["rel_rough"])},
-              bool(b["growth"] > 0 and b["rel_rough"] >= smooth_max and b["r_end"] > 3 * a["r_end"]),
-              "early roughness growth rate > 0, saturated rms >= 0.1 x depth and > 3x that of g0 = 1"),
+              {"growth_rate_per_step": _f(m["b"]["growth"], 5), "growth_per_seed": st["b"]["growth"][2],
+               "rms_over_depth": _f(m["b"]["rel_rough"])},
+              bool(all(x["growth"] > 0 and x["rel_rough"] >= smooth_max for x in runs["b"])
+                   and m["b"]["r_end"] > 3 * m["a"]["r_end"]),
+              "in every seed: early roughness growth rate > 0 and saturated rms >= 0.1 x depth; mean rms > 3x that "
+              "of g0 = 1"),
         Claim("3", "g0 = 3: the bumps are nearly stationary", "|bump velocity| small",
-              {"bump_velocity_cells_per_step": _f(b["bump_velocity"]), "grain_speed": _f(b["grain_speed"])},
-              bool(b["rel_rough"] >= smooth_max and abs(b["bump_velocity"]) <= tol),
-              f"bumps present (rms >= {smooth_max} x depth) and |velocity| <= {tol} cells/step from the space-time "
-              "diagram of the x-averaged depth"),
+              {"bump_velocity_cells_per_step": _f(vb[0]), "per_seed": vb[2], "std_error": _f(vb[1]),
+               "grain_speed": _f(m["b"]["grain_speed"])},
+              bool(m["b"]["rel_rough"] >= smooth_max and abs(vb[0]) <= tol),
+              f"bumps present (rms >= {smooth_max} x depth) and |velocity| <= {tol} cells/step ({seeds}) from the "
+              "space-time diagram of the x-averaged depth; a threshold, not a contrast: see the next claims"),
         Claim("3", "g0 = 5: bumps grow faster", "growth(5) > growth(3)",
-              {"growth_rate_g0_5": _f(c["growth"], 5), "growth_rate_g0_3": _f(b["growth"], 5)},
-              bool(c["growth"] > b["growth"] > 0 and c["rel_rough"] >= smooth_max),
-              "early exponential growth rate of the rms roughness"),
+              {"growth_rate_g0_5": _f(m["c"]["growth"], 5), "growth_rate_g0_3": _f(m["b"]["growth"], 5),
+               "per_seed_g0_5": st["c"]["growth"][2], "per_seed_g0_3": st["b"]["growth"][2]},
+              bool(m["c"]["growth"] > m["b"]["growth"] > 0 and m["c"]["rel_rough"] >= smooth_max),
+              f"early exponential growth rate of the rms roughness, {seeds}"),
         Claim("3", "g0 = 5: bumps travel upstream", "bump velocity < 0 (-Y)",
-              {"bump_velocity_cells_per_step": _f(c["bump_velocity"]), "grain_speed": _f(c["grain_speed"])},
-              bool(c["rel_rough"] >= smooth_max and c["bump_velocity"] < -tol),
-              f"bumps present (rms >= {smooth_max} x depth) and velocity < -{tol} cells/step (negative = upstream) "
-              "from the space-time diagram"),
+              {"bump_velocity_cells_per_step": _f(vc[0]), "per_seed": vc[2], "std_error": _f(vc[1]),
+               "grain_speed": _f(m["c"]["grain_speed"])},
+              bool(m["c"]["rel_rough"] >= smooth_max and vc[0] < -tol),
+              f"bumps present (rms >= {smooth_max} x depth) and velocity < -{tol} cells/step (negative = upstream), "
+              f"{seeds}"),
+        Claim("3", "g0 = 3 bumps nearly stationary *compared with* the upstream-travelling g0 = 5 ones",
+              "|v(3)| clearly smaller than |v(5)|",
+              {"abs_v_g0_3": _f(abs(vb[0])), "abs_v_g0_5": _f(abs(vc[0])), "difference": _f(diff),
+               "std_error_of_difference": _f(se_diff), "per_seed_g0_3": vb[2], "per_seed_g0_5": vc[2]},
+              bool(diff > 2 * se_diff and diff > 0),
+              f"|v(5)| - |v(3)| ({seeds}) larger than twice its standard error"),
     ]
     images = {}
+    note = ""
     try:
-        fig, axs = _figure(3)
+        from chuteflow.plotting import relief, save_figure, spacetime
+
+        out = Path(out_dir)
+        out.mkdir(parents=True, exist_ok=True)
+        fig, axs = _figure(3, size=(4.4, 3.8))
         for ax, k in zip(axs, "abc"):
-            ax.imshow(r[k]["depth"].T, cmap="viridis", aspect="auto")
-            ax.set_title(f"g0 = {r[k]['g0']:g}: depth (x vertical, flow ->)", fontsize=8)
-        images["Fig. 3: depth at the end of the runs"] = _save_png(fig, Path(out_dir) / "fig3.png")
-        fig, axs = _figure(3)
+            relief(ax, r[k]["depth"], title=f"g0 = {r[k]['g0']:g}: depth, shaded relief (flow down)")
+        images["Fig. 3: depth at the end of the runs (seed 0)"] = save_figure(fig, out / "fig3.png", dpi=80)
+        fig, axs = _figure(3, size=(4.4, 3.8))
         for ax, k in zip(axs, "abc"):
-            ax.imshow(r[k]["spacetime"], cmap="viridis", aspect="auto")
-            ax.set_title(f"g0 = {r[k]['g0']:g}: v = {r[k]['bump_velocity']:+.3f} cells/step", fontsize=8)
-            ax.set_xlabel("y (downstream ->)")
-            ax.set_ylabel("step")
-        images["Fig. 3: space-time diagrams of the x-averaged depth"] = _save_png(fig, Path(out_dir) / "fig3_spacetime.png")
-    except Exception:
-        pass
-    cfg = a["cfg"]
+            spacetime(ax, r[k]["spacetime"], anomaly=True,
+                      title=f"g0 = {r[k]['g0']:g}: v = {st[k]['bump_velocity'][0]:+.3f} cells/step (mean of seeds)")
+        images["Fig. 3: space-time diagrams of the x-averaged depth (seed 0)"] = \
+            save_figure(fig, out / "fig3_spacetime.png", dpi=80)
+    except Exception as exc:
+        images, note = {}, f"; images failed: {type(exc).__name__}: {exc}"
+    cfg = a_cfg = r["a"]["cfg"]
     return CaseResult("3", "Flow at increasing inclination (Fig. 3)", claims, images,
                       notes=(f"g0 enters the Y gradient as g0 * g0_scale with g0_scale = {cfg.rules.g0_scale}, "
-                             f"rounding = {cfg.rules.rounding.value}; {cfg.grid.nx}x{cfg.grid.ny} periodic"),
+                             f"rounding = {a_cfg.rules.rounding.value}; {cfg.grid.nx}x{cfg.grid.ny} periodic; "
+                             f"seeds {list(_SEEDS3)}" + note),
                       elapsed_s=time.perf_counter() - t0)
 
 
 # ----------------------------------------------------------------------------- Fig. 4
 
 _FAST4 = ["grid.nx=100", "grid.ny=100", "obstacle.length=20", "obstacle.width=15"]
+#: the regimes of the Fig. 4 classifier, in the order of the regime diagram
+REGIMES4 = ("stalled", "subsonic", "detached", "attached", "no_shock")
 
 
-def _front(depth, solid, h0: float, *, rise: float = 0.05, inlet_margin: int = 2, attached_max: float = 2.0) -> dict:
-    """Private shock helper for this model (see docs/reproduction.md, "Fig. 4").
+def _h0(cfg) -> float:
+    return float(cfg.boundary.inflow_depth) if cfg.boundary.top.value == "inflow_depth" else float(cfg.initial.depth)
 
-    On the column through the obstacle tip (``chuteflow.analysis.centreline_profile``), the
-    shock is the upstream edge of the disturbed zone: the first row (from the inlet) whose
-    depth exceeds ``(1 + rise) * h0`` with every row from it to the tip disturbed.
-    ``standoff = tip_y - front``. Regime: "subsonic" if the disturbed zone reaches within
-    ``inlet_margin`` rows of the inlet (the obstacle's influence reaches the inflow: no standing
-    shock), "attached" if ``standoff <= attached_max``, else "detached". Also returns the
-    jump over the 3 rows downstream of the front and the mean gradient of the deposit.
+
+def _moving_fraction(diag, depth, solid, h0: float, tip: int, rise: float = 0.05):
+    """Fraction of the undisturbed open cells (depth <= (1 + rise) h0) of the upstream half
+    (rows 0 .. tip/2) that moved material in the last step (None without diagnostics)."""
+    if not diag or "moved" not in diag:
+        return None
+    rows = slice(0, max(tip // 2, 1))
+    open_ = ~np.asarray(solid)[rows]
+    und = open_ & (depth[rows] <= (1.0 + rise) * h0)
+    sel = und if und.sum() >= 10 else open_
+    if not sel.any():
+        return None
+    return float((np.asarray(diag["moved"])[rows][sel] > 0).mean())
+
+
+def _waves(d: np.ndarray, hyst: float) -> int:
+    """Number of local maxima of the profile ``d`` (upstream -> downstream) followed by a drop of
+    at least ``hyst``: the waves between the shock and the wedge (the final rise to the apex is
+    not a wave)."""
+    n, rising, top, low = 0, True, -np.inf, np.inf
+    for v in d:
+        if rising:
+            top = max(top, v)
+            if v <= top - hyst:
+                n, rising, low = n + 1, False, v
+        else:
+            low = min(low, v)
+            if v >= low + hyst:
+                rising, top = True, v
+    return n
+
+
+def _front(depth, solid, h0: float, *, moving: float | None = None, rise: float = 0.05, inlet_margin: int = 2,
+           attached_max: float = 2.0, min_moving: float = 0.5) -> dict:
+    """The Fig. 4 regime classifier (documented in docs/reproduction.md, "Fig. 4").
+
+    On the column through the obstacle tip (``chuteflow.analysis.centreline_profile``) the
+    *disturbed zone* is the contiguous run of rows, ending at the tip, deeper than
+    ``(1 + rise) * h0``; its upstream edge is the shock (the paper: "the location where the bed
+    depth increases abruptly"), ``standoff = tip_y - front``. Regimes, in this order:
+
+    * ``stalled``: the incoming flow does not move: fewer than ``min_moving`` of the undisturbed
+      cells of the upstream half moved material in the last step (needs ``moving``);
+    * ``no_shock``: flowing, and the flow reaches the tip undisturbed (standoff 0);
+    * ``subsonic``: the disturbed zone reaches within ``inlet_margin`` rows of the inlet: the
+      obstacle's influence reaches the inflow, no shock stands between;
+    * ``attached``: a disturbed zone of at most ``attached_max`` rows at the tip;
+    * ``detached``: a standing front further upstream.
     """
     from chuteflow.analysis.shocks import centreline_profile
 
@@ -235,8 +327,10 @@ def _front(depth, solid, h0: float, *, rise: float = 0.05, inlet_margin: int = 2
     while k > 0 and dist[k - 1]:
         k -= 1
     standoff = float(tip - k)
-    if k >= tip:
-        regime, standoff = "attached", 0.0
+    if moving is not None and moving < min_moving:
+        regime = "stalled"
+    elif k >= tip:
+        regime = "no_shock"
     elif k < inlet_margin:
         regime = "subsonic"
     elif standoff <= attached_max:
@@ -245,8 +339,39 @@ def _front(depth, solid, h0: float, *, rise: float = 0.05, inlet_margin: int = 2
         regime = "detached"
     jump = float(d[min(k + 3, tip - 1)] - h0) if k < tip else 0.0
     grad = float((d[tip - 1] - d[k]) / max(tip - 1 - k, 1)) if k < tip else 0.0
+    waves = _waves(d[k:], 0.05 * h0) if k < tip else 0
     return {"regime": regime, "front_y": k, "tip_y": tip, "standoff": standoff, "jump3": jump,
-            "deposit_gradient": grad, "apex_depth": float(d[tip - 1])}
+            "deposit_gradient": grad, "apex_depth": float(d[tip - 1]), "waves": waves,
+            "moving_fraction": None if moving is None else round(moving, 3)}
+
+
+def _wake(depth, solid, h0: float) -> float:
+    """Mean depth / h0 in the wake: the rows just behind the obstacle's base (half its length),
+    over the columns of its base row. An expansion fan empties it (the paper: at the base)."""
+    ys, xs = np.nonzero(solid)
+    if ys.size == 0:
+        return float("nan")
+    base = int(ys.max())
+    cols = xs[ys == base]
+    length = base - int(ys.min()) + 1
+    rows = slice(base + 1, min(base + 1 + max(length // 2, 1), depth.shape[0]))
+    box = depth[rows, int(cols.min()):int(cols.max()) + 1]
+    return float(box.mean() / h0) if box.size else float("nan")
+
+
+def _classify_model(m, *, prev=None) -> dict:
+    """Classify a model that has just run a step with diagnostics (``m._last_diag``)."""
+    h0 = _h0(m.config)
+    d, sol = m.state.depth(), m.state.solid
+    from chuteflow.analysis.shocks import centreline_profile
+
+    tip = int(centreline_profile(d, sol).tip_y)
+    out = _front(d, sol, h0, moving=_moving_fraction(getattr(m, "_last_diag", None), d, sol, h0, tip))
+    out["wake_over_h0"] = _wake(d, sol, h0)
+    if prev is not None:
+        step0, front0 = prev
+        out["front_speed"] = (out["front_y"] - front0) / max(m.state.step - step0, 1)
+    return out
 
 
 def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None = None):
@@ -254,16 +379,117 @@ def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None
     cfg = load_config(name, overrides=ov)
     n = steps if steps is not None else (2500 if fast else cfg.run.steps)
     m = Model(cfg)
-    m.step(n)
-    h0 = float(cfg.boundary.inflow_depth) if cfg.boundary.top.value == "inflow_depth" else float(cfg.initial.depth)
-    return m, _front(m.state.depth(), m.state.solid, h0)
+    n0 = int(0.8 * n)
+    m.step(n0 - 1)
+    diag = {}
+    m.step(1, diagnostics=diag)
+    m._last_diag = diag
+    first = _classify_model(m)
+    m.step(n - n0 - 1)
+    diag = {}
+    m.step(1, diagnostics=diag)
+    m._last_diag = diag
+    return m, _classify_model(m, prev=(n0, first["front_y"]))
+
+
+# measures of the phi sweep (chuteflow.sweeps): the same classifier on each finished point
+
+
+def _point_front(run) -> dict:
+    h0 = _h0(run.config)
+    d, sol = run.depth, run.solid
+    from chuteflow.analysis.shocks import centreline_profile
+
+    tip = int(centreline_profile(d, sol).tip_y)
+    return _front(d, sol, h0, moving=_moving_fraction(run.diagnostics, d, sol, h0, tip))
+
+
+def _sweep_regime(run) -> str:
+    return _point_front(run)["regime"]
+
+
+def _sweep_standoff(run) -> float:
+    return _point_front(run)["standoff"]
+
+
+def _sweep_front_speed(run) -> float:
+    """rows/step the front moved over the last 20% of the run (negative: upstream)."""
+    steps, series = run.series(run.record)
+    h0 = _h0(run.config)
+    k = [_front(series[i], run.solid, h0)["front_y"] for i in (0, -1)]
+    return float((k[1] - k[0]) / max(int(steps[-1] - steps[0]), 1))
+
+
+def _sweep_measures():
+    from chuteflow.sweeps.measures import Measure, Record
+
+    return [Measure("fig4_regime", _sweep_regime, kind="str", categories=REGIMES4,
+                    description="Fig. 4 regime at the wedge (reproduction.fig2_4._front)"),
+            Measure("fig4_standoff", _sweep_standoff, units="cells",
+                    description="centreline distance from the front of the disturbed zone to the tip"),
+            Measure("fig4_front_speed", _sweep_front_speed, units="rows/step", record=Record(last=0.2),
+                    description="speed of the front over the last 20% of the run (- = upstream)")]
+
+
+def _phi_sweep(phis, *, fast: bool, overrides, workers: int = 2):
+    """Sweep ``rules.phi`` of the ``fig4`` preset with chuteflow.sweeps (local pool of
+    ``workers`` processes); returns [(phi, regime, standoff, front_speed)] and the executor used."""
+    from chuteflow.sweeps import sweep
+
+    ov = (_FAST4 if fast else []) + list(overrides)
+    if fast:
+        ov.append("run.steps=2500")
+    try:
+        ds, how = sweep("fig4", vary={"rules.phi": list(phis)}, overrides=ov, measures=_sweep_measures(),
+                        executor="local", workers=workers, progress=False), f"local pool, {workers} workers"
+    except Exception as exc:  # a pool that cannot start here: the same points, one after another
+        ds, how = sweep("fig4", vary={"rules.phi": list(phis)}, overrides=ov, measures=_sweep_measures(),
+                        executor="serial", progress=False), f"serial ({type(exc).__name__}: {exc})"
+    rows = []
+    for p in phis:
+        pt = ds.sel({"rules.phi": p}).isel(seed=0) if "seed" in ds.dims else ds.sel({"rules.phi": p})
+        if str(pt["status"].values) != "done":
+            rows.append((p, "failed", float("nan"), float("nan")))
+            continue
+        rows.append((p, str(pt["fig4_regime"].values), float(pt["fig4_standoff"].values),
+                     float(pt["fig4_front_speed"].values)))
+    return rows, how
 
 
 def _thresholds(phis, regimes):
-    """First phi (sweeping up) that is not subsonic, and first that is attached."""
-    first_detached = next((p for p, r in zip(phis, regimes) if r != "subsonic"), None)
+    """First phi (sweeping up) that is neither stalled nor subsonic, and first that is attached."""
+    first_detached = next((p for p, r in zip(phis, regimes) if r not in ("subsonic", "stalled")), None)
     first_attached = next((p for p, r in zip(phis, regimes) if r == "attached"), None)
     return first_detached, first_attached
+
+
+def _fig4_images(out_dir: Path, m, mp, phi0, sweep_rows) -> dict:
+    from chuteflow.plotting import depth_map, regime_diagram, save_figure, surface3d
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    images = {}
+    fig, axs = _figure(2, size=(5.2, 4.4))
+    for ax, (mm, what) in zip(axs, ((m, "wedge"), (mp, "pyramid"))):
+        h0 = _h0(mm.config)
+        depth_map(ax, mm.state.depth(), solid=mm.state.solid, vmin=0, vmax=3 * h0, contours=[1.05 * h0, 2 * h0],
+                  title=f"{what}, phi {phi0}, {mm.state.step} steps: depth\n(contours at 1.05 and 2 x inlet depth)")
+    images["Fig. 4: depth past the wedge and the pyramid (obstacles black)"] = save_figure(fig, out / "fig4_depth.png", dpi=80)
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(11, 4.6))
+    for k, (mm, what) in enumerate(((m, "wedge"), (mp, "pyramid"))):
+        ax = fig.add_subplot(1, 2, k + 1, projection="3d")
+        surface3d(ax, mm.state.depth(), solid=mm.state.solid, title=f"{what}, phi {phi0}: depth surface (incline removed)")
+    images["Fig. 4: 3D view of the depth past the wedge and the pyramid (like the paper's Fig. 4b)"] = \
+        save_figure(fig, out / "fig4_surface.png", dpi=80)
+    fig = regime_diagram([r[0] for r in sweep_rows], [r[1] for r in sweep_rows], order=REGIMES4, xlabel="phi",
+                         title="Fig. 4 regimes against phi (paper: subsonic < 1.08 < detached < 1.13 < attached)")
+    ax = fig.axes[0]
+    ax.axvline(1.08, color="g", ls="--")
+    ax.axvline(1.13, color="r", ls="--")
+    images["Fig. 4: regime diagram of the phi sweep"] = save_figure(fig, out / "fig4_regimes.png", dpi=80)
+    return images
 
 
 @register_case("4", "Flow past a wedge: detached bow shock at phi 1.09; regimes by a sweep of phi; pyramid")
@@ -271,6 +497,9 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     t0 = time.perf_counter()
     phi0 = 1.09
     m, sp = _fig4_run("fig4", phi0, fast=fast, overrides=overrides)
+    reading = m.config.rules.solid_landing.value
+    other = "walk_back" if reading == "deflect" else "deflect"
+    _, so = _fig4_run("fig4", phi0, fast=fast, overrides=[*overrides, f"rules.solid_landing={other}"])
     stall = None
     try:
         from chuteflow.inclination import measure_stall
@@ -280,58 +509,63 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
         pass
     phis = [1.02, 1.06, 1.08, 1.10, 1.13, 1.16, 1.2, 1.3] if fast else \
         [1.02, 1.04, 1.06, 1.08, 1.09, 1.10, 1.12, 1.13, 1.16, 1.2, 1.3, 1.5]
-    sweep = []
-    for p in phis:
-        if abs(p - phi0) < 1e-12:
-            s = sp
-        else:
-            _, s = _fig4_run("fig4", p, fast=fast, overrides=overrides)
-        sweep.append((p, s["regime"], s["standoff"], s["deposit_gradient"]))
-    regimes = [s[1] for s in sweep]
+    t1 = time.perf_counter()
+    sweep_rows, how = _phi_sweep(phis, fast=fast, overrides=overrides)
+    t_sweep = time.perf_counter() - t1
+    regimes = [s[1] for s in sweep_rows]
     lo, hi = _thresholds(phis, regimes)
     mp, spp = _fig4_run("fig4_pyramid", phi0, fast=fast, overrides=overrides)
+    h0 = _h0(m.config)
     claims = [
         Claim("4", "at phi = 1.09 the shock is detached from the wedge", "detached bow shock",
-              {"regime": sp["regime"], "standoff_cells": sp["standoff"], "front_row": sp["front_y"],
-               "apex_row": sp["tip_y"], "deposit_gradient": _f(sp["deposit_gradient"], 3),
-               "base_slope": _f(m.config.rules.base_slope)},
+              {"reading": reading, "regime": sp["regime"], "standoff_cells": sp["standoff"], "front_row": sp["front_y"],
+               "apex_row": sp["tip_y"], "front_speed_rows_per_step": _f(sp["front_speed"], 4),
+               "deposit_gradient": _f(sp["deposit_gradient"], 3), "base_slope": _f(m.config.rules.base_slope),
+               f"{other}_regime": so["regime"], f"{other}_standoff_cells": so["standoff"]},
               sp["regime"] == "detached",
-              "centreline upstream of the apex: the edge of the zone deeper than 1.05 x inlet depth stands more "
-              "than 2 cells from the apex and more than 2 rows from the inlet"),
+              "regime classifier of docs/reproduction.md: on the centreline, the upstream edge of the zone deeper "
+              "than 1.05 x inlet depth stands more than 2 cells from the apex and more than 2 rows from the inlet, "
+              "with the incoming flow moving"),
+        Claim("4", "waves between the shock and the wedge", ">= 1 wave on the centreline",
+              {"regime": sp["regime"], "waves": sp["waves"], f"{other}_waves": so["waves"]},
+              bool(sp["regime"] == "detached" and sp["waves"] >= 1),
+              "detached, and the centreline depth between the front and the apex has a local maximum followed by a "
+              "drop of >= 0.05 x inlet depth"),
+        Claim("4", "an expansion fan at the base of the wedge", "empty wake behind the base",
+              {"wake_depth_over_inlet_depth": _f(sp["wake_over_h0"], 3)},
+              bool(sp["wake_over_h0"] < 0.5),
+              "mean depth in the rows behind the wedge base (half the wedge length), over the base's columns, "
+              "below half the inlet depth"),
         Claim("4", "subsonic below phi ~ 1.08, detached above", "threshold 1.08",
-              {"first_non_subsonic_phi": lo, "sweep": [[p, r, _f(so, 1)] for p, r, so, _ in sweep]},
+              {"first_non_subsonic_phi": lo,
+               "sweep": [[p, r, _f(so_, 1), _f(v, 4)] for p, r, so_, v in sweep_rows]},
               bool(lo is not None and abs(lo - 1.08) <= 0.025),
-              "lowest swept phi whose regime is not subsonic, within 0.025 of 1.08"),
+              "lowest swept phi whose regime is neither subsonic nor stalled, within 0.025 of 1.08 "
+              "(sweep rows: phi, regime, standoff, front speed)"),
         Claim("4", "attached above phi ~ 1.13", "threshold 1.13",
               {"first_attached_phi": hi, "max_swept_phi": phis[-1]},
               bool(hi is not None and abs(hi - 1.13) <= 0.035),
               "lowest swept phi whose regime is attached, within 0.035 of 1.13"),
         Claim("4", "a pyramid gives shocks (Gray et al.)", "shock in front of the pyramid",
               {"regime": spp["regime"], "standoff_cells": spp["standoff"], "jump_3_rows": _f(spp["jump3"], 2)},
-              bool(spp["regime"] in ("detached", "attached") and spp["jump3"] >= 0.2 * mp.config.initial.depth),
+              bool(spp["regime"] in ("detached", "attached") and spp["jump3"] >= 0.2 * h0),
               "a standing front upstream of the pyramid's corner (not reaching the inlet) across which the depth "
               "rises by >= 20% of the inlet depth within 3 rows"),
     ]
     images = {}
     try:
-        fig, axs = _figure(3)
-        for ax, (mm, title) in zip(axs[:2], ((m, f"wedge, phi {phi0}"), (mp, f"pyramid, phi {phi0}"))):
-            d = mm.state.depth()
-            im = ax.imshow(np.where(mm.state.solid, np.nan, d), cmap="RdBu_r", vmin=0, vmax=2 * mm.config.initial.depth)
-            ax.set_title(title + f" ({mm.state.step} steps)", fontsize=8)
-            fig.colorbar(im, ax=ax)
-        code = {"subsonic": 0, "detached": 1, "attached": 2}
-        axs[2].plot(phis, [code[r] for r in regimes], "o-")
-        axs[2].set_yticks([0, 1, 2], ["subsonic", "detached", "attached"])
-        axs[2].axvline(1.08, color="g", ls="--")
-        axs[2].axvline(1.13, color="r", ls="--")
-        axs[2].set_xlabel("phi")
-        images["Fig. 4: depth past a wedge and a pyramid, and the regime sweep"] = _save_png(fig, Path(out_dir) / "fig4.png")
-    except Exception:
-        pass
-    notes = f"{m.config.grid.nx}x{m.config.grid.ny}, {m.state.step} steps per run"
+        images = _fig4_images(out_dir, m, mp, phi0, sweep_rows)
+    except Exception as exc:  # images are a courtesy; claims do not depend on them
+        images = {}
+        image_error = f"; images failed: {type(exc).__name__}: {exc}"
+    else:
+        image_error = ""
+    sw_cfg = "100x100, wedge 20x15, 2500 steps" if fast else f"{m.config.grid.nx}x{m.config.grid.ny}, {m.config.run.steps} steps"
+    notes = (f"reading solid_landing = {reading}; {m.config.grid.nx}x{m.config.grid.ny}, {m.state.step} steps per run; "
+             f"phi sweep with chuteflow.sweeps ({how}), {len(phis)} points at {sw_cfg}, {t_sweep:.0f} s")
     if stall is not None:
         notes += (f"; stall inclination (stopping) {stall['stopping']:.4f} h.u./cell, starting "
                   f"{stall['starting']:.4f}, noiseless estimate nu/beta = {stall['reference']:.4f}")
+    notes += image_error
     return CaseResult("4", "Flow past an obstacle (Fig. 4)", claims, images, notes=notes,
                       elapsed_s=time.perf_counter() - t0)
