@@ -85,7 +85,8 @@ def test_wall_friction_reduces_the_streamwise_slope_at_the_wall(kernel):
 
 def test_no_slip_wall_has_no_streamwise_motion(kernel):
     m = make_model(np.full((4, 3), 10.0), kernel=kernel,
-                   **{"rules.g0": 3.0, "boundary.left": "no_flux", "boundary.right": "no_slip"})
+                   **{"rules.g0": 3.0, "boundary.left": "no_flux", "boundary.right": "no_slip",
+                      "boundary.no_slip_rule": "zero"})
     d = step1(m)
     assert np.all(d["hop_y"][:, 2] == 0) and np.all(d["hop_y"][:, :2] == 1)
     assert np.all(m.state.vy[:, 2] == 0.0)

@@ -99,7 +99,7 @@ class BoundaryConfig(_Section):
     inflow_gradient: float = _p(10.0, "slope from the inlet ghost row down to row 0, for top = 'inflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
     inflow_depth: float = _p(10.0, "material depth held in the inlet ghost row above its (extrapolated) base, for top = 'inflow_depth'", "h.u.", ge=0.0, le=1.0e6)
     inflow_height: float = _p(10.0, "surface height of the inlet ghost row above the base of row 0, for top = 'inflow_height'", "h.u.", ge=-1.0e6, le=1.0e6)
-    no_slip_rule: NoSlipRule = _p(NoSlipRule.zero, "reading of 'no slip' at no_slip wall cells: 'zero' streamwise velocity, or 'no_memory' (they answer only the current slope, no viscous memory)", "")
+    no_slip_rule: NoSlipRule = _p(NoSlipRule.no_memory, "reading of 'no slip' at no_slip wall cells: 'no_memory' (they answer only the current slope, without viscous memory) or 'zero' streamwise velocity", "")
     outflow_gradient: float = _p(10.0, "slope from the last row down to the outlet ghost row, for bottom = 'outflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
 
     @model_validator(mode="after")
