@@ -484,7 +484,7 @@ def _fig4_images(out_dir: Path, m, mp, phi0, sweep_rows) -> dict:
     images["Fig. 4: 3D view of the depth past the wedge and the pyramid (like the paper's Fig. 4b)"] = \
         save_figure(fig, out / "fig4_surface.png", dpi=80)
     fig = regime_diagram([r[0] for r in sweep_rows], [r[1] for r in sweep_rows], order=REGIMES4, xlabel="phi",
-                         title="Fig. 4 regimes against phi (paper: subsonic < 1.08 < detached < 1.13 < attached)")
+                         title="Fig. 4 regimes vs phi (dashed: the paper's 1.08, 1.13)")
     ax = fig.axes[0]
     ax.axvline(1.08, color="g", ls="--")
     ax.axvline(1.13, color="r", ls="--")
