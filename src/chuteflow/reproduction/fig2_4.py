@@ -238,14 +238,14 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
 
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
-        fig, axs = _figure(3, size=(4.4, 3.8))
+        fig, axs = _figure(3, size=(5.2, 3.8))
         for ax, k in zip(axs, "abc"):
-            relief(ax, r[k]["depth"], title=f"g0 = {r[k]['g0']:g}: depth, shaded relief (flow down)")
+            relief(ax, r[k]["depth"], title=f"g0 = {r[k]['g0']:g}: depth (flow down)")
         images["Fig. 3: depth at the end of the runs (seed 0)"] = save_figure(fig, out / "fig3.png", dpi=80)
-        fig, axs = _figure(3, size=(4.4, 3.8))
+        fig, axs = _figure(3, size=(5.2, 3.8))
         for ax, k in zip(axs, "abc"):
             spacetime(ax, r[k]["spacetime"], anomaly=True,
-                      title=f"g0 = {r[k]['g0']:g}: v = {st[k]['bump_velocity'][0]:+.3f} cells/step (mean of seeds)")
+                      title=f"g0 = {r[k]['g0']:g}: v = {st[k]['bump_velocity'][0]:+.3f} cells/step")
         images["Fig. 3: space-time diagrams of the x-averaged depth (seed 0)"] = \
             save_figure(fig, out / "fig3_spacetime.png", dpi=80)
     except Exception as exc:
