@@ -213,6 +213,18 @@ def test_solid_neighbours_have_zero_gradient(kernel):
     assert d["hop_x"][0, 2] == 1
 
 
+def test_solid_neighbour_seen_at_its_surface(kernel):
+    # with solid_neighbour = surface the empty solid cell (base 0) is a drop of 14 from x=2:
+    # the larger drop, toward -x; the hop of -7 jumps the solid and wraps (periodic) to x = 0
+    solid = np.zeros((1, 5), dtype=bool)
+    solid[0, 1] = True
+    m = make_model(row([10, 0, 14, 12, 10]), solid=solid, kernel=kernel, **{"rules.solid_neighbour": "surface"})
+    d = step1(m)
+    assert d["hop_x"][0, 2] == -7
+    assert m.state.surface()[0, 0] == pytest.approx(10 + units(1.4) / SCALE, abs=0)
+    assert m.state.budget().error == 0
+
+
 def test_budget_is_exact_with_inflow_and_outflow(kernel):
     from chuteflow.config import load_config
     from chuteflow.model import Model

@@ -51,7 +51,7 @@ from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
 from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
-    I_SOLID_LANDING, I_NO_SLIP_RULE, LAND_DEFLECT, NO_SLIP_ZERO,
+    I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN,
 )
 
 _OPTS = dict(cache=True, nogil=True, error_model="numpy")
@@ -274,6 +274,8 @@ def _inflow_ghost(Z, B, i, ny, top, inflow_q):
 def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     """One cell by the full rule (edges, walls, obstacles): updates vx, vy; returns (q, kx, ky)."""
     ny, nx = Z.shape
+    # a solid neighbour is seen at the cell's own height ('own') or at its (empty) surface
+    own = ip[I_SOLID_NEIGHBOUR] == SOLID_SEEN_OWN
     if solid[j, i]:
         vx[j, i] = 0.0
         vy[j, i] = 0.0
@@ -287,37 +289,37 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     zc = Z[j, i]
     # --- neighbours (ghost values at edges, the cell's own height for solid neighbours)
     if i > 0:
-        zl = zc if solid[j, i - 1] else Z[j, i - 1]
+        zl = zc if (solid[j, i - 1] and own) else Z[j, i - 1]
     elif left == PERIODIC:
-        zl = zc if solid[j, nx - 1] else Z[j, nx - 1]
+        zl = zc if (solid[j, nx - 1] and own) else Z[j, nx - 1]
     elif left == STRESS_FREE and nx > 1:
-        zl = zc if solid[j, 1] else Z[j, 1]
+        zl = zc if (solid[j, 1] and own) else Z[j, 1]
     else:
         zl = zc
     if i < nx - 1:
-        zr = zc if solid[j, i + 1] else Z[j, i + 1]
+        zr = zc if (solid[j, i + 1] and own) else Z[j, i + 1]
     elif right == PERIODIC:
-        zr = zc if solid[j, 0] else Z[j, 0]
+        zr = zc if (solid[j, 0] and own) else Z[j, 0]
     elif right == STRESS_FREE and nx > 1:
-        zr = zc if solid[j, nx - 2] else Z[j, nx - 2]
+        zr = zc if (solid[j, nx - 2] and own) else Z[j, nx - 2]
     else:
         zr = zc
     if j > 0:
-        zu = zc if solid[j - 1, i] else Z[j - 1, i]
+        zu = zc if (solid[j - 1, i] and own) else Z[j - 1, i]
     elif top == PERIODIC:
-        zu = zc if solid[ny - 1, i] else Z[ny - 1, i]
+        zu = zc if (solid[ny - 1, i] and own) else Z[ny - 1, i]
     elif top == STRESS_FREE and ny > 1:
-        zu = zc if solid[1, i] else Z[1, i]
+        zu = zc if (solid[1, i] and own) else Z[1, i]
     elif top == INFLOW_GRADIENT or top == INFLOW_DEPTH or top == INFLOW_HEIGHT:
         zu = _inflow_ghost(Z, B, i, ny, top, inflow_q)
     else:
         zu = zc
     if j < ny - 1:
-        zd = zc if solid[j + 1, i] else Z[j + 1, i]
+        zd = zc if (solid[j + 1, i] and own) else Z[j + 1, i]
     elif bottom == PERIODIC:
-        zd = zc if solid[0, i] else Z[0, i]
+        zd = zc if (solid[0, i] and own) else Z[0, i]
     elif bottom == STRESS_FREE and ny > 1:
-        zd = zc if solid[ny - 2, i] else Z[ny - 2, i]
+        zd = zc if (solid[ny - 2, i] and own) else Z[ny - 2, i]
     elif bottom == OUTFLOW_GRADIENT:
         zd = zc - outflow_q
     elif bottom == FREE_OUTFLOW:
@@ -489,7 +491,8 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, qb, kxb, kyb, s
     Zu, Zc, Zd = Z[j - 1], Z[j], Z[j + 1]
     Su, Sc, Sd = solid[j - 1], solid[j], solid[j + 1]
     base = j * nx
-    if masked:
+    # solid neighbours seen at their empty surface need no mask: Z holds it already
+    if masked and ip[I_SOLID_NEIGHBOUR] == SOLID_SEEN_OWN:
         ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, True)
         if ties > 0:
             _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, key, base, True)

@@ -183,7 +183,10 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
     n = ny * nx
     key = _step_key(p.seed, step)
     cells = np.arange(n, dtype=np.uint64).reshape(ny, nx)
-    zl, zr, zu, zd = _neighbours(Z, B, solid, p)
+    if p.solid_landing != 0:
+        raise NotImplementedError("the NumPy yardstick implements only solid_landing = 'walk_back'")
+    # solid neighbours seen at their empty surface: Z already holds it, no mask needed
+    zl, zr, zu, zd = _neighbours(Z, B, solid if p.solid_neighbour == 0 else np.zeros_like(solid), p)
     tie_x = _random(key, cells, 0) & _U(1)
     tie_y = _random(key, cells, 1) & _U(1)
     if p.rough and p.rough_rule == 0:
@@ -208,7 +211,7 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
     wx = gx + p.keep * vx
     wy = gy + p.keep * vy
     slip = ((col == 0) & (p.left == NO_SLIP)) | ((col == nx - 1) & (p.right == NO_SLIP))
-    wy[:, slip] = 0.0
+    wy[:, slip] = 0.0 if p.no_slip_rule == 0 else gy[:, slip]  # 'zero' or 'no_memory'
     kx = _hop(p.beta * wx, p.rounding)
     ky = _hop(p.beta * wy, p.rounding)
     mat = Z - B

@@ -13,12 +13,14 @@ from chuteflow.kernels.fixedpoint import scalar_to_fixed
 F_ALPHA, F_BETA, F_KEEP, F_DELTA, F_BODY, F_WALLF = range(6)
 N_F = 6
 (I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_STALL_RESET, I_LEFT, I_RIGHT, I_TOP, I_BOTTOM,
- I_INFLOW_Q, I_OUTFLOW_Q, I_SEED, I_SOLID_LANDING, I_NO_SLIP_RULE) = range(13)
-N_I = 13
+ I_INFLOW_Q, I_OUTFLOW_Q, I_SEED, I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR) = range(14)
+N_I = 14
 #: rules.solid_landing
 LAND_WALK_BACK, LAND_DEFLECT = 0, 1
 #: boundary.no_slip_rule
 NO_SLIP_ZERO, NO_SLIP_NO_MEMORY = 0, 1
+#: rules.solid_neighbour
+SOLID_SEEN_OWN, SOLID_SEEN_SURFACE = 0, 1
 
 
 @dataclass(frozen=True)
@@ -49,6 +51,7 @@ class StepParams:
     seed: int
     solid_landing: int = 0   # 0 walk back, 1 deflect along the obstacle face
     no_slip_rule: int = 0    # 0 v_y = 0 at no-slip wall cells, 1 no velocity memory there
+    solid_neighbour: int = 0  # 0 seen at the cell's own height, 1 at its empty surface (= base)
 
     @classmethod
     def from_config(cls, config) -> "StepParams":
@@ -73,6 +76,7 @@ class StepParams:
             seed=int(config.run.seed),
             solid_landing=LAND_WALK_BACK if r.solid_landing.value == "walk_back" else LAND_DEFLECT,
             no_slip_rule=NO_SLIP_ZERO if b.no_slip_rule.value == "zero" else NO_SLIP_NO_MEMORY,
+            solid_neighbour=SOLID_SEEN_OWN if r.solid_neighbour.value == "own" else SOLID_SEEN_SURFACE,
         )
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -85,4 +89,5 @@ class StepParams:
         i[I_LEFT], i[I_RIGHT], i[I_TOP], i[I_BOTTOM] = self.left, self.right, self.top, self.bottom
         i[I_INFLOW_Q], i[I_OUTFLOW_Q], i[I_SEED] = self.inflow_q, self.outflow_q, self.seed
         i[I_SOLID_LANDING], i[I_NO_SLIP_RULE] = self.solid_landing, self.no_slip_rule
+        i[I_SOLID_NEIGHBOUR] = self.solid_neighbour
         return f, i

@@ -148,9 +148,9 @@ class _Grid:
                 return own - max(above - own, 1)
             else:
                 return own
-        if solid[j, i]:
-            return own
-        return int(Z[j, i])
+        if solid[j, i] and self.p.solid_neighbour == 0:
+            return own  # seen at the cell's own height: zero gradient toward an obstacle
+        return int(Z[j, i])  # a solid cell's surface is its base (it holds no material)
 
     def inlet_height(self, i):
         Z, B, p = self.Z, self.B, self.p
