@@ -189,3 +189,23 @@ def test_numpy_step_matches_reference(case):
     assert np.array_equal(vin.view(np.int64), ref.inflow_memory.view(np.int64))
     assert (inflow, outflow) == (ref.inflow, ref.outflow)
     assert int((Z - s.base)[~s.solid].sum()) + outflow - inflow == state.volume()
+
+
+@pytest.mark.parametrize("name", ["walls_obstacle_inflow", "fast_long_hops"])
+def test_threads_identical_above_parallel_threshold(name):
+    """A grid big enough for the default parallel path: 1 and 2 threads bit-identical."""
+    from chuteflow.kernels import compiled
+
+    ny, nx = 272, 256
+    assert ny * nx >= compiled.PARALLEL_MIN_CELLS
+    ov = [f"grid.nx={nx}", f"grid.ny={ny}", "initial.kind=fourier", "rules.beta=0.5", "rules.nu=0.3", "rules.g0=2",
+          "rules.delta=1.0", *RULE_SETS[name]]
+    if name == "walls_obstacle_inflow":
+        ov += ["obstacle.length=60", "obstacle.width=50"]
+    cfg = load_config(None, overrides=ov)
+    state = Model(cfg).state
+    one, d1 = _run_compiled(cfg, state, 12, threads=1)
+    two, d2 = _run_compiled(cfg, state, 12, threads=2)
+    assert compiled.last_layout["bands"] > 1 or numba.config.NUMBA_NUM_THREADS == 1
+    assert two.equals(one) and _same_diag(d1, d2)
+    assert one.budget().error == 0

@@ -775,19 +775,14 @@ def _worker(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum,
 @njit(parallel=True, **_OPTS)
 def _run_parallel(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum, ring, H,
                   S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats,
-                  nworkers):
+                  nworkers, ctl, outb, farb):
     """All ``nsteps`` in one parallel region: ``nworkers`` persistent workers (one per thread)
-    share the (step, band) items; no thread start-up per step."""
-    nb = bands.shape[0] - 1
-    outb = np.zeros(nb, dtype=np.int64)
-    farb = np.zeros(nb, dtype=np.int64)
-    ctl = np.zeros(8, dtype=np.int64)
+    share the (step, band) items; no thread start-up per step. The totals are left in ``ctl``
+    (zeroed by the caller, read by the caller after the region)."""
     ctl[_C_INFLOW] = _inlet(Z, B, solid, vin, fp, ip, qin, tin)
     for w in prange(nworkers):
         _worker(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum, ring, H, S,
                 touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, ctl, outb, farb)
-    stats[0] = ctl[_C_FAR]
-    return ctl[_C_INFLOW], ctl[_C_OUT]
 
 
 @njit(**_OPTS)
@@ -884,7 +879,10 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     args = (Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip, L, band_edges, solidcum, ring,
             H, S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats)
     if parallel and nb > 1 and (nthreads > 1 or bands is not None):
-        inflow, out = _run_parallel(*args, max(2, nthreads))
+        ctl = np.zeros(8, dtype=np.int64)
+        _run_parallel(*args, max(2, nthreads), ctl, np.zeros(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64))
+        inflow, out = ctl[_C_INFLOW], ctl[_C_OUT]
+        stats[0] = ctl[_C_FAR]
     else:
         inflow, out = _run_serial(*args)
     last_layout.update(bands=nb, window=L, workers=max(2, nthreads) if nb > 1 else 1,

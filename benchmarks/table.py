@@ -1,0 +1,50 @@
+"""Print the JSON written by ``bench_step.py`` as the Markdown table of ``docs/performance.md``.
+
+    python benchmarks/table.py [benchmarks/results.json]
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    path = Path(argv[0]) if argv else Path(__file__).with_name("results.json")
+    d = json.loads(path.read_text())
+    bpc = d["bytes_per_cell_update"]
+    print(f"Command: `python benchmarks/{d['info']['command']}` ({d['info']['date']}, {d['info'].get('cpu', '')}, "
+          f"{d['info']['cpus']} cpus, numba {d['info']['numba']}, load average at start/end "
+          f"{', '.join(f'{x:.1f}' for x in d['info'].get('loadavg_start', []))} / "
+          f"{', '.join(f'{x:.1f}' for x in d['info'].get('loadavg_end', []))})")
+    print()
+    for t, b in d["bandwidth_GBps"].items():
+        print(f"- bandwidth, {t} thread(s): copy {b['copy']:.1f}, triad {b['triad']:.1f}, in-place update "
+              f"{b['update']:.1f} GB/s; roofline {b['roofline_bw'] * 1e9 / bpc / 1e6:.0f} M cell-updates/s at {bpc} B")
+    print()
+    print("| grid | rules | implementation | threads | M cell-updates/s | x NumPy | B/cell-update | roofline | held B/cell |")
+    print("|---|---|---|---|---|---|---|---|---|")
+    for r in d["rows"]:
+        x = f"{r['x_numpy']:.1f}" if r.get("x_numpy") else ""
+        roof = f"{r['roofline_fraction']:.0%}" if r.get("roofline_fraction") else ""
+        held = f"{r['held_bytes_per_cell']:.1f}" if r.get("held_bytes_per_cell") else ""
+        b = str(bpc) if r["impl"] == "compiled" else ""
+        print(f"| {r['size']} | {r['rules']} | {r['impl']} | {r.get('threads', 1)} | {r['rate'] / 1e6:.2f} | {x} | {b} | {roof} | {held} |")
+    print()
+    if d.get("paper_case"):
+        p = d["paper_case"]
+        print(f"- paper's largest case, {p['size']} (ny x nx), {p['steps']} steps, {p['threads']} threads: {p['seconds']:.2f} s")
+    s = d.get("startup")
+    if s:
+        print(f"- start-up with a warm cache: fresh process to the end of its first step "
+              f"{s['second']['import_to_first_step_s']:.2f} s (first run after a change: {s['first']['import_to_first_step_s']:.2f} s)")
+    for t in d.get("targets", []):
+        verdict = "met" if t["met"] else f"missed by {1 - t['value'] / t['goal']:.0%}"
+        print(f"- target {t['target']}: {t['value']:.3g} (goal {t['goal']:.3g}): {verdict}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
