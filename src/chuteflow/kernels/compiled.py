@@ -398,8 +398,8 @@ def _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, masked):
     ties = 0
     for i in range(lo, hi):
         zc, zl, zr, zu, zd = _nbrs(Zu, Zc, Zd, Su, Sc, Sd, i, masked)
-        dm = s1 * (zc - zl)
-        dp = s1 * (zc - zr)
+        dm = ((zc - zl) ^ s1) - s1
+        dp = ((zc - zr) ^ s1) - s1
         r = dp if dp > dm else -dm
         sx = r if (dm > 0) | (dp > 0) else 0
         um = zc - zu
@@ -416,8 +416,8 @@ def _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, masked):
 def _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, key, base, masked):
     for i in range(lo, hi):
         zc, zl, zr, zu, zd = _nbrs(Zu, Zc, Zd, Su, Sc, Sd, i, masked)
-        dm = s1 * (zc - zl)
-        dp = s1 * (zc - zr)
+        dm = ((zc - zl) ^ s1) - s1
+        dp = ((zc - zr) ^ s1) - s1
         if dm == dp and dp > 0:
             c = np.uint64(base + i) * _EIGHT
             sxb[i] = dp if (_mix(key ^ c) & _ONE) else -dm
@@ -430,7 +430,7 @@ def _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, key, base, masked
 
 @njit(**_OPTS)
 def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, tgt, s2, lo, hi, key, base,
-              alpha, beta, keep, delta, body, rounding, stall_reset, j, rlo, rhi, M, noise):
+              alpha, beta, keep, delta, body, rounding, stall_reset, j, rlo, rhi, M, noise, pshift):
     """Eqs. (2)-(4) for the interior cells [lo, hi) of a row: velocity memory in place, amounts
     and hops into the row buffers (a cell that moves nothing gets a zero hop), and the flat
     index in the ring of where each lands when that is a plain hop onto rows [rlo, rhi) inside
@@ -438,7 +438,7 @@ def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, tgt, s2, lo, hi, key, ba
     sites (one specialised loop each)."""
     nx = Zc.shape[0]
     for i in range(lo, hi):
-        gx = (s2 * sxb[i]) * INV_SCALE
+        gx = ((sxb[i] ^ s2) - s2) * INV_SCALE
         gy = syb[i] * INV_SCALE + body
         if noise:
             c = np.uint64(base + i) * _EIGHT
@@ -468,12 +468,12 @@ def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, tgt, s2, lo, hi, key, ba
         ty = j + ky
         tx = i + kx
         ok = (ty >= rlo) & (ty < rhi) & (tx >= 0) & (tx < nx)
-        tgt[i] = ((ty & M) * nx + tx) if ok else -1
+        tgt[i] = (((ty & M) << pshift) + tx) if ok else -1
 
 
 @njit(**_OPTS)
 def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, qb, kxb, kyb, sxb, syb, tgt, step,
-              key, fp, ip, rlo, rhi, M):
+              key, fp, ip, rlo, rhi, M, pshift):
     """Fill the row buffers q, kx, ky (and, for an ``inner`` row, the ring targets of plain hops,
     which ignore obstacles) of row j and update its velocity memory. ``masked``: a solid cell in
     rows j-1..j+1; ``solid_here``: one in row j."""
@@ -486,8 +486,9 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, qb, kxb, kyb, s
             kyb[i] = ky
         return
     rough, rough_rule = ip[I_ROUGH], ip[I_ROUGH_RULE]
-    s1 = -1 if (rough != 0 and rough_rule == 0) else 1
-    s2 = -1 if (rough != 0 and rough_rule != 0) else 1
+    # sign masks: x -> (x ^ m) - m negates x when m = -1 (no multiply in the vector loops)
+    s1 = -1 if (rough != 0 and rough_rule == 0) else 0
+    s2 = -1 if (rough != 0 and rough_rule != 0) else 0
     Zu, Zc, Zd = Z[j - 1], Z[j], Z[j + 1]
     Su, Sc, Sd = solid[j - 1], solid[j], solid[j + 1]
     base = j * nx
@@ -505,17 +506,17 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, qb, kxb, kyb, s
     if delta > 0.0:
         if ip[I_ROUNDING] == 0:
             _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
-                      alpha, beta, keep, delta, body, 0, stall, j, rlo, rhi, M, True)
+                      alpha, beta, keep, delta, body, 0, stall, j, rlo, rhi, M, True, pshift)
         else:
             _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
-                      alpha, beta, keep, delta, body, 1, stall, j, rlo, rhi, M, True)
+                      alpha, beta, keep, delta, body, 1, stall, j, rlo, rhi, M, True, pshift)
     else:
         if ip[I_ROUNDING] == 0:
             _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
-                      alpha, beta, keep, delta, body, 0, stall, j, rlo, rhi, M, False)
+                      alpha, beta, keep, delta, body, 0, stall, j, rlo, rhi, M, False, pshift)
         else:
             _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
-                      alpha, beta, keep, delta, body, 1, stall, j, rlo, rhi, M, False)
+                      alpha, beta, keep, delta, body, 1, stall, j, rlo, rhi, M, False, pshift)
     if solid_here:
         vxr, vyr = vx[j], vy[j]
         for i in range(1, nx - 1):
@@ -555,7 +556,7 @@ def _deposit_far(t, j, a, Z, ring, H, S, touched, j0, j1, L, M):
 
 @njit(**_OPTS)
 def _finish_row(r, Z, ring, H, j0, j1, L, M):
-    slot = ring[r & M]
+    slot = ring[r & M, :Z.shape[1]]
     if r == j0:
         h = H[L]
         for i in range(slot.shape[0]):
@@ -582,6 +583,9 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
     ny, nx = Z.shape
     M = ring.shape[0] - 1
     ringf = ring.reshape(-1)
+    pshift = 0  # ring rows are 2**pshift >= nx long: a ring index is a shift, not a multiply
+    while (1 << pshift) < ring.shape[1]:
+        pshift += 1
     left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
     out = 0
     far = 0
@@ -594,7 +598,7 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
         masked = inner and solidcum[j + 2] - solidcum[j - 1] != 0
         here = solidcum[j + 1] - solidcum[j] != 0
         _emit_row(j, Z, B, solid, vx, vy, inner, masked, here, qb, kxb, kyb, sxb, syb, tgt, step,
-                  key, fp, ip, lo, hi, M)
+                  key, fp, ip, lo, hi, M, pshift)
         clean = inner and not wsolid
         if want:
             for i in range(nx):
@@ -860,7 +864,7 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     nb = band_edges.shape[0] - 1
     solidcum = np.zeros(ny + 1, dtype=np.int64)
     np.cumsum(solid.any(axis=1), out=solidcum[1:])
-    ring = np.zeros((nb, W, nx), dtype=np.int64)
+    ring = np.zeros((nb, W, 1 << (nx - 1).bit_length()), dtype=np.int64)
     H = np.zeros((nb, 2 * L + 2, nx), dtype=np.int64)
     S = np.zeros(ny * nx, dtype=np.int64)  # calloc: pages become resident only where touched
     touched = np.zeros(ny, dtype=np.uint8)
