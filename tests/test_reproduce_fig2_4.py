@@ -213,6 +213,11 @@ def test_fig4_classifier_regimes():
     d = with_zone(15)
     d[30, 10] = 1.5 * h0                          # a dip inside the zone: one wave
     assert _front(d, solid, h0, moving=1.0)["waves"] == 1
+    # a drawdown (the face drains the flow: solid_neighbour = surface, deflect): no shock, shallow apex
+    d = flat.copy()
+    d[:40, 10] = np.linspace(h0, 0.1 * h0, 40)
+    f = _front(d, solid, h0, moving=1.0)
+    assert (f["regime"], f["standoff"]) == ("no_shock", 0.0) and f["apex_depth"] < 0.2 * h0
 
 
 def test_fig4_fast(fig4_fast):
@@ -222,7 +227,12 @@ def test_fig4_fast(fig4_fast):
     for claim in c.values():
         assert claim.measured is not None
     first = [v for k, v in c.items() if k.startswith("at phi = 1.09")][0].measured
-    assert first["reading"] == "walk_back" and "deflect_regime" in first
+    assert first["reading"] == "walk_back" and first["solid_neighbour"] == "own" and "deflect_regime" in first
+    # the 'surface' readings of a solid neighbour, measured next to the preset's (docs/reproduction.md, Fig. 4):
+    # with deflect the face drains the flow (no shock, a shallow apex); with walk_back a deposit as under 'own'
+    assert first["surface_deflect_regime"] == "no_shock" and first["surface_deflect_apex_depth"] < 0.5 * 10
+    assert first["surface_walk_back_regime"] in ("subsonic", "detached")
+    assert first["surface_walk_back_apex_depth"] > 2 * 10
     sweep = [v for k, v in c.items() if k.startswith("subsonic")][0].measured["sweep"]
     regimes = [s[1] for s in sweep]
     # what the model does show: the disturbance reaches the inlet at low phi, stands off at high phi
@@ -235,8 +245,8 @@ def test_fig4_fast(fig4_fast):
     assert len(r.images) == 3 and all(p.exists() for p in r.images.values())
 
 
-@pytest.mark.xfail(reason="not reproduced under either solid_landing reading: the deposit in front of the wedge "
-                          "reaches the inlet at phi 1.09 and no swept phi gives an attached shock "
+@pytest.mark.xfail(reason="not reproduced under any solid_neighbour x solid_landing reading: the deposit in front "
+                          "of the wedge reaches the inlet at phi 1.09 and no swept phi gives an attached shock "
                           "(docs/reproduction.md, Fig. 4)", strict=False)
 def test_fig4_paper_claims_hold(fig4_fast):
     r = fig4_fast

@@ -311,7 +311,10 @@ def _front(depth, solid, h0: float, *, moving: float | None = None, rise: float 
 
     * ``stalled``: the incoming flow does not move: fewer than ``min_moving`` of the undisturbed
       cells of the upstream half moved material in the last step (needs ``moving``);
-    * ``no_shock``: flowing, and the flow reaches the tip undisturbed (standoff 0);
+    * ``no_shock``: flowing, and no zone deeper than ``(1 + rise) * h0`` touches the tip (standoff
+      0): the flow reaches the tip undisturbed, or drawn down (shallower than h0, as under
+      ``rules.solid_neighbour = surface`` with ``solid_landing = deflect``, where the obstacle face
+      drains the flow; ``apex_depth`` tells the two apart);
     * ``subsonic``: the disturbed zone reaches within ``inlet_margin`` rows of the inlet: the
       obstacle's influence reaches the inflow, no shock stands between;
     * ``attached``: a disturbed zone of at most ``attached_max`` rows at the tip;
@@ -500,6 +503,18 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     reading = m.config.rules.solid_landing.value
     other = "walk_back" if reading == "deflect" else "deflect"
     _, so = _fig4_run("fig4", phi0, fast=fast, overrides=[*overrides, f"rules.solid_landing={other}"])
+    # the readings of how Eq. (1) sees the obstacle (rules.solid_neighbour) other than the preset's,
+    # with either landing rule: measured at phi 1.09 and reported next to the preset's reading
+    seen = m.config.rules.solid_neighbour.value
+    alt = {}
+    for sn, sl in (("surface", "deflect"), ("surface", "walk_back"), ("own", "deflect"), ("own", "walk_back")):
+        if sn != seen and len(alt) < 2:
+            alt[f"{sn}_{sl}"] = _fig4_run("fig4", phi0, fast=fast, overrides=[
+                *overrides, f"rules.solid_neighbour={sn}", f"rules.solid_landing={sl}"])[1]
+    alt_measured = {}
+    for k, a in alt.items():
+        alt_measured.update({f"{k}_regime": a["regime"], f"{k}_standoff_cells": a["standoff"],
+                             f"{k}_apex_depth": _f(a["apex_depth"], 2), f"{k}_front_speed": _f(a["front_speed"], 4)})
     stall = None
     try:
         from chuteflow.inclination import measure_stall
@@ -521,18 +536,21 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
               {"reading": reading, "regime": sp["regime"], "standoff_cells": sp["standoff"], "front_row": sp["front_y"],
                "apex_row": sp["tip_y"], "front_speed_rows_per_step": _f(sp["front_speed"], 4),
                "deposit_gradient": _f(sp["deposit_gradient"], 3), "base_slope": _f(m.config.rules.base_slope),
-               f"{other}_regime": so["regime"], f"{other}_standoff_cells": so["standoff"]},
+               "solid_neighbour": seen, "apex_depth": _f(sp["apex_depth"], 2),
+               f"{other}_regime": so["regime"], f"{other}_standoff_cells": so["standoff"], **alt_measured},
               sp["regime"] == "detached",
               "regime classifier of docs/reproduction.md: on the centreline, the upstream edge of the zone deeper "
               "than 1.05 x inlet depth stands more than 2 cells from the apex and more than 2 rows from the inlet, "
               "with the incoming flow moving"),
         Claim("4", "waves between the shock and the wedge", ">= 1 wave on the centreline",
-              {"regime": sp["regime"], "waves": sp["waves"], f"{other}_waves": so["waves"]},
+              {"regime": sp["regime"], "waves": sp["waves"], f"{other}_waves": so["waves"],
+               **{f"{k}_waves": a["waves"] for k, a in alt.items()}},
               bool(sp["regime"] == "detached" and sp["waves"] >= 1),
               "detached, and the centreline depth between the front and the apex has a local maximum followed by a "
               "drop of >= 0.05 x inlet depth"),
         Claim("4", "an expansion fan at the base of the wedge", "empty wake behind the base",
-              {"wake_depth_over_inlet_depth": _f(sp["wake_over_h0"], 3)},
+              {"wake_depth_over_inlet_depth": _f(sp["wake_over_h0"], 3),
+               **{f"{k}_wake_depth_over_inlet_depth": _f(a["wake_over_h0"], 3) for k, a in alt.items()}},
               bool(sp["wake_over_h0"] < 0.5),
               "mean depth in the rows behind the wedge base (half the wedge length), over the base's columns, "
               "below half the inlet depth"),
@@ -561,7 +579,8 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     else:
         image_error = ""
     sw_cfg = "100x100, wedge 20x15, 2500 steps" if fast else f"{m.config.grid.nx}x{m.config.grid.ny}, {m.config.run.steps} steps"
-    notes = (f"reading solid_landing = {reading}; {m.config.grid.nx}x{m.config.grid.ny}, {m.state.step} steps per run; "
+    notes = (f"reading solid_neighbour = {seen}, solid_landing = {reading} (also measured at phi {phi0}: "
+             f"solid_landing = {other}; {', '.join(alt)}); {m.config.grid.nx}x{m.config.grid.ny}, {m.state.step} steps per run; "
              f"phi sweep with chuteflow.sweeps ({how}), {len(phis)} points at {sw_cfg}, {t_sweep:.0f} s")
     if stall is not None:
         notes += (f"; stall inclination (stopping) {stall['stopping']:.4f} h.u./cell, starting "

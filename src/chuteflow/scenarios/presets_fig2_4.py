@@ -33,8 +33,10 @@ register(
     "fig4", figure="4", base="chute",
     description="Fig. 4: 200x200 chute, wedge at the centre, phi 1.09: a bow shock detached from the wedge",
     grid={"nx": 200, "ny": 200},
-    # solid_landing: walk_back and deflect give the same Fig. 4 (docs/reproduction.md); the default stays
-    rules={"phi": 1.09, "incline": "base", "solid_landing": "walk_back"},
+    # solid_landing: walk_back and deflect give the same Fig. 4 (docs/reproduction.md); the default stays.
+    # solid_neighbour: 'surface' does not reproduce Fig. 4 either (with deflect the face drains the flow,
+    # no shock at any phi; with walk_back the same growing deposit): the default 'own' stays
+    rules={"phi": 1.09, "incline": "base", "solid_landing": "walk_back", "solid_neighbour": "own"},
     obstacle={"kind": "wedge", "center_x": 0.5, "center_y": 0.5, "length": 40, "width": 30},
     run={"steps": 5000},
 )
