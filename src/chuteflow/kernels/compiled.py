@@ -219,8 +219,8 @@ def _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step):
     """Flat index where a hop (ky, kx) from (j, i) lands; -1 if it leaves the domain.
 
     A hop whose landing cell is solid is, with ``solid_landing = deflect``, moved sideways
-    along the landing row to the nearest open cell, first on the side of its cross-stream
-    direction (a coin when it has none), then on the other; otherwise (and if no open cell
+    along the landing row to the nearest open cell, first on the side it came from (against
+    its cross-stream direction; a coin when it has none), then on the other; otherwise (and if no open cell
     exists) walked back along its straight line, one cell of its longer component at a time,
     to the first open cell (at worst its source).
     """
@@ -232,9 +232,9 @@ def _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step):
         return ty * nx + tx
     if ip[I_SOLID_LANDING] == LAND_DEFLECT:
         if kx > 0:
-            d = 1
+            d = -1  # back toward the side the hop came from: along the face, not through it
         elif kx < 0:
-            d = -1
+            d = 1
         elif rand_u64(ip[I_SEED], step, j * nx + i, STREAM_DEFLECT) & _ONE:
             d = 1
         else:

@@ -165,8 +165,8 @@ class _Grid:
         """Flat index of the landing cell of hop (ky, kx) from (j, i); None if it left.
 
         Landing in a solid cell: 'deflect' slides sideways along the landing row to the nearest
-        open cell (own cross-stream direction first, a coin if none); else, and as the
-        fallback, the hop is walked back along its line.
+        open cell (first back toward the side the hop came from, a coin if it has no x part);
+        else, and as the fallback, the hop is walked back along its line.
         """
         ty = wrap_into(j + ky, self.ny, self.top, self.bottom)
         tx = wrap_into(i + kx, self.nx, self.left, self.right)
@@ -176,7 +176,7 @@ class _Grid:
             return ty * self.nx + tx
         if self.p.solid_landing == 1:
             if kx != 0:
-                first = 1 if kx > 0 else -1
+                first = -1 if kx > 0 else 1  # back toward the side it came from
             else:
                 first = 1 if random_word(self.p.seed, step, j * self.nx + i, DEFLECT) & 1 else -1
             for side in (first, -first):
