@@ -814,7 +814,7 @@ def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solid
 
 
 #: grids smaller than this run on one thread (results are the same on any number)
-PARALLEL_MIN_CELLS = 1 << 16
+PARALLEL_MIN_CELLS = 1 << 12
 
 #: the layout of the last call (for benchmarks): bands, window, workers, held_bytes, spilled
 last_layout: dict = {}
@@ -856,10 +856,13 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     L = int(window) if window is not None else _window_for.get(shape, _WINDOWS[0])
     L = max(1, L)
     W = 1 << (2 * L).bit_length()  # smallest power of two >= 2L + 1
-    # a parallel region costs a thread wake-up per step (microseconds on an idle machine, far
-    # more on a loaded one): below PARALLEL_MIN_CELLS one thread is faster
+    # one parallel region per call (persistent workers), a few atomics per step: worth it from
+    # a few thousand cells on an idle machine
     nthreads = numba.get_num_threads() if parallel and ny * nx >= PARALLEL_MIN_CELLS else 1
-    nb = int(bands) if bands is not None else (2 * nthreads if nthreads > 1 else 1)
+    if bands is not None:
+        nb = int(bands)
+    else:  # two bands per thread on tall grids: a slow thread holds up less of a step
+        nb = nthreads if (nthreads == 1 or ny < 512) else 2 * nthreads
     band_edges = _bands(ny, nb, L)
     nb = band_edges.shape[0] - 1
     solidcum = np.zeros(ny + 1, dtype=np.int64)
