@@ -27,7 +27,8 @@ def main(argv=None) -> int:
     print("| grid | rules | implementation | threads | M cell-updates/s | x NumPy | B/cell-update | roofline | held B/cell |")
     print("|---|---|---|---|---|---|---|---|---|")
     for r in d["rows"]:
-        x = (f"{r["x_numpy"]:.1f}" if r["x_numpy"] >= 1 else f"{r["x_numpy"]:.3f}") if r.get("x_numpy") else ""
+        xn = r.get("x_numpy")
+        x = "" if not xn else (f"{xn:.1f}" if xn >= 1 else f"{xn:.3f}")
         roof = f"{r['roofline_fraction']:.0%}" if r.get("roofline_fraction") else ""
         held = f"{r['held_bytes_per_cell']:.1f}" if r.get("held_bytes_per_cell") else ""
         b = str(bpc) if r["impl"] == "compiled" else ""
