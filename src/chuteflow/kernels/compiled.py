@@ -834,7 +834,8 @@ def held_bytes(ny: int, nx: int, nbands: int, window: int = _WINDOWS[0]) -> int:
     2L + 2 halo rows and 6 row buffers; per row a count; the inlet's two rows. The spill array
     (8 B per cell) is virtual memory: only pages where spilled deposits land become resident."""
     W = 1 << (2 * window).bit_length()
-    per_band = (W + 2 * window + 2 + 6) * nx * 8
+    P = 1 << (nx - 1).bit_length()  # ring rows are padded to a power of two
+    per_band = (W * P + (2 * window + 2 + 6) * nx) * 8
     return nbands * per_band + 8 * (ny + 1) + 2 * nx * 8
 
 
