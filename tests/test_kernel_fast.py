@@ -52,7 +52,8 @@ def cases(draw, options=True):
     ]
     if options:  # named readings of open points (the NumPy yardstick implements the defaults)
         ov += [f"rules.solid_landing={draw(st.sampled_from(['walk_back', 'deflect']))}",
-               f"boundary.no_slip_rule={draw(st.sampled_from(['zero', 'no_memory']))}"]
+               f"boundary.no_slip_rule={draw(st.sampled_from(['zero', 'no_memory']))}",
+               f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}"]
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     base = Model(cfg).state.base
