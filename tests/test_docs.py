@@ -34,3 +34,24 @@ def test_every_declared_parameter_is_documented():
 def test_user_guide_pages_exist():
     for page in ("getting-started", "configuration", "scenarios", "output", "analysis-guide", "cli", "parameters"):
         assert (ROOT / "docs" / f"{page}.md").is_file(), page
+
+
+def test_every_rule_and_boundary_parameter_belongs_to_a_declared_rule():
+    from chuteflow.config.parameters import SECTIONS
+    from chuteflow.rules import RULES
+
+    declared = {k for r in RULES for k in (*r.parameters, *r.options)}
+    for section in ("rules", "boundary"):
+        for name in SECTIONS[section].model_fields:
+            assert f"{section}.{name}" in declared, f"{section}.{name} belongs to no rule"
+    keys = {f"{s}.{n}" for s, m in SECTIONS.items() for n in m.model_fields}
+    assert declared <= keys
+
+
+def test_active_rules_follow_the_configuration():
+    from chuteflow.config import load_config
+    from chuteflow.rules import active_rules
+
+    names = {r.name for r in active_rules(load_config("fig5b"))}
+    assert {"rough bottom", "diffusion", "viscosity", "inflow", "outflow", "tilted base"} <= names
+    assert "rough bottom" not in {r.name for r in active_rules(load_config("fig5b", overrides=["rules.rough_bottom=false"]))}

@@ -82,6 +82,11 @@ def generate() -> str:
             lines.append(f"| `{section}.{name}` | {_type(field)} | {_fmt(field.default)} | {_bounds(field)} | "
                          f"{units or '—'} | {desc} |")
         lines.append("")
+    from chuteflow.rules import rules_table
+
+    lines += ["## Rules", "",
+              "The rules of one step (`chuteflow.rules`), what each reads and writes, and the parameters",
+              "above that each takes. `docs/model.md` states each exactly.", "", rules_table()]
     return "\n".join(lines)
 
 

@@ -20,6 +20,12 @@ def _rules_line(config) -> str:
     return ", ".join(parts)
 
 
+def _active_line(config) -> str:
+    from chuteflow.rules import active_rules
+
+    return ", ".join(r.name for r in active_rules(config))
+
+
 def model_summary(model) -> str:
     c, s = model.config, model.state
     b = c.boundary
@@ -27,6 +33,7 @@ def model_summary(model) -> str:
     return "\n".join([
         f"chuteflow Model '{c.name}': grid ny={c.grid.ny} (streamwise) x nx={c.grid.nx} (cross-stream), step {s.step}",
         f"  rules:      {_rules_line(c)}",
+        f"  active:     {_active_line(c)}",
         f"  boundaries: left={b.left.value}, right={b.right.value}, top={b.top.value}, bottom={b.bottom.value}",
         f"  obstacle:   {c.obstacle.kind.value} ({int(s.solid.sum())} solid cells)",
         f"  budget:     volume={bud.volume * 2.0**-24:.6g}, inflow={bud.inflow * 2.0**-24:.6g}, "
@@ -69,6 +76,7 @@ def config_rows(config) -> list[tuple[str, str]]:
     return [
         ("grid", _esc(f"ny={config.grid.ny} (streamwise) x nx={config.grid.nx} (cross-stream)")),
         ("rules", _esc(_rules_line(config))),
+        ("active rules", _esc(_active_line(config))),
         ("boundaries", _esc(edges + (f" ({', '.join(extras)})" if extras else ""))),
         ("initial", _esc(f"{config.initial.kind.value}, depth {config.initial.depth:g}")),
         ("obstacle", _esc(obstacle)),

@@ -1,0 +1,93 @@
+"""The physics rules of one step, declared: what each reads, writes and is parameterised by.
+
+The step itself is fused into one kernel (``chuteflow.kernels``) for speed; this catalogue is
+its landlab-style declaration. It is the source of the "Rules" table of ``docs/parameters.md``
+and of the rules line of a model's summary, and the tests check that every parameter of the
+``rules`` and ``boundary`` sections belongs to a rule. The maths of each is in
+``docs/model.md`` (the section named in ``model_md``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+
+@dataclass(frozen=True)
+class Rule:
+    name: str
+    paper: str                      #: where the paper states it
+    model_md: str                   #: the section of docs/model.md that states it exactly
+    reads: tuple[str, ...]          #: state fields read
+    writes: tuple[str, ...]         #: state fields written
+    parameters: tuple[str, ...]     #: configuration keys it takes
+    options: tuple[str, ...]        #: configuration keys choosing a reading of an open point
+    active: Callable[[object], bool]  #: whether a configuration switches it on
+    summary: str
+
+
+def _always(config) -> bool:
+    return True
+
+
+def _edge(*kinds):
+    def f(config) -> bool:
+        b = config.boundary
+        return any(getattr(b, e).value in kinds for e in ("left", "right", "top", "bottom"))
+    return f
+
+
+RULES: tuple[Rule, ...] = (
+    Rule("downhill slope", "Eq. (1)", "2. Downhill slope", ("height", "solid"), (), (),
+         ("rules.solid_neighbour",), _always,
+         "signed drop to the lower neighbour along X and Y; larger drop at a maximum, coin on ties"),
+    Rule("rough bottom", "section 2.4", "3. Rough bottom", ("height",), (), ("rules.rough_bottom",),
+         ("rules.rough_rule",), lambda c: c.rules.rough_bottom,
+         "cross-stream slope sign reversed: transport toward the higher neighbour"),
+    Rule("body force", "section 2.5", "4. Body force", (), (), ("rules.g0", "rules.g0_scale"), (),
+         lambda c: c.rules.g0 != 0.0, "g0 * g0_scale added to every streamwise gradient"),
+    Rule("tilted base", "section 2.5", "State", ("base",), (), ("rules.base_slope", "rules.phi"),
+         ("rules.incline",), lambda c: c.rules.base_slope != 0.0 or c.rules.phi > 0,
+         "fixed base falling downstream; phi sets it from the measured stall inclination"),
+    Rule("diffusion", "section 2.1", "5. Diffusion", (), (), ("rules.delta",), (), lambda c: c.rules.delta > 0,
+         "uniform white noise of amplitude delta on each gradient component"),
+    Rule("wall friction", "section 2.3", "6. Walls", (), (), ("rules.wall_friction",), (),
+         _edge("wall_friction"), "streamwise slope of wall cells reduced by a fixed amount"),
+    Rule("viscosity", "Eq. (4), section 2.2", "7. Viscosity", ("vx", "vy"), ("vx", "vy"), ("rules.nu",),
+         ("rules.stalled_memory", "boundary.no_slip_rule"), lambda c: c.rules.nu < 1.0,
+         "v = grad + (1 - nu) v_prev, per grid point; no-slip wall cells per no_slip_rule"),
+    Rule("transfer", "Eqs. (2)-(3)", "8. Transfer", ("height", "base", "vx", "vy"), ("height",),
+         ("rules.alpha", "rules.beta"), ("rules.rounding",), _always,
+         "alpha (|vx| + |vy|) moved hop(beta v) cells, capped by the material present"),
+    Rule("landing", "section 2.3 (edges), obstacles", "9. Landing", ("solid",), ("height",), (),
+         ("rules.solid_landing",), _always,
+         "hops mapped through the edges; a landing in a solid walked back or deflected"),
+    Rule("inflow", "section 2.3", "Boundaries: Inflow", ("height", "base"), ("height",),
+         ("boundary.top", "boundary.inflow_gradient", "boundary.inflow_depth", "boundary.inflow_height"), (),
+         _edge("inflow_gradient", "inflow_depth", "inflow_height"),
+         "inlet ghost row with an endless supply, its own velocity memory, counted in the budget"),
+    Rule("outflow", "section 2.3", "Boundaries", ("height",), ("height",),
+         ("boundary.bottom", "boundary.outflow_gradient"), (), _edge("outflow_gradient", "free_outflow"),
+         "downstream ghost row lower than the last; what hops past it leaves, counted"),
+    Rule("edges", "section 2.3", "Boundaries", ("height",), (), ("boundary.left", "boundary.right"), (),
+         _always, "periodic, no_flux, stress_free, wall_friction or no_slip per X edge (and Y edges)"),
+)
+
+
+def active_rules(config) -> list[Rule]:
+    """The rules a configuration switches on, in the order of the step."""
+    return [r for r in RULES if r.active(config)]
+
+
+def rules_table() -> str:
+    """The Markdown table of the rules (part of the generated ``docs/parameters.md``)."""
+    lines = ["| rule | paper | reads | writes | parameters | open-point options | what it does |",
+             "|---|---|---|---|---|---|---|"]
+    for r in RULES:
+        cell = lambda xs: ", ".join(f"`{x}`" for x in xs) or "—"  # noqa: E731
+        lines.append(f"| {r.name} | {r.paper} | {cell(r.reads)} | {cell(r.writes)} | {cell(r.parameters)} | "
+                     f"{cell(r.options)} | {r.summary} |")
+    return "\n".join(lines) + "\n"
+
+
+__all__ = ["Rule", "RULES", "active_rules", "rules_table"]
