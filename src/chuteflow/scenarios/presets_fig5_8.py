@@ -39,7 +39,7 @@ register(
 # section 2.3); the literal reading (inflow_height 10 above the base) starves a bed of depth 50,
 # which then drains and stalls (docs/reproduction.md, Fig. 6).
 # No-slip reading: boundary.no_slip_rule = "no_memory" (the wall points answer only the current
-# slope, without the viscous memory of Eq. 4). Under the default "zero" reading (v_y = 0 at the
+# slope, without the viscous memory of Eq. 4; the engine default since this case). Under the "zero" reading (v_y = 0 at the
 # wall points) no chevron has formed by the caption's 500 steps; under "no_memory" Lambda
 # chevrons leave the notches by then (docs/reproduction.md, Fig. 6, has both sets of numbers).
 register(
