@@ -225,6 +225,22 @@ def test_solid_neighbour_seen_at_its_surface(kernel):
     assert m.state.budget().error == 0
 
 
+def test_solid_neighbour_continue_carries_the_surface_over_the_obstacle(kernel):
+    # base slope 4 down +y, depth 2; the cell above a solid sees it at base (4 lower) + depth 2:
+    # the same drop of 4 as on the open chute, so it keeps moving (hop 2) instead of stopping
+    solid = np.zeros((6, 1), dtype=bool)
+    solid[3, 0] = True
+    base = [20, 16, 12, 8, 4, 0]
+    z = [22, 18, 14, 8, 6, 2]
+    opts = {"boundary.top": "no_flux", "boundary.bottom": "no_flux"}
+    m = make_model(z, base=base, solid=solid, kernel=kernel, **opts, **{"rules.solid_neighbour": "continue"})
+    d = step1(m)
+    assert d["hop_y"][2, 0] == 2  # lands on row 4, past the solid row 3
+    m = make_model(z, base=base, solid=solid, kernel=kernel, **opts)
+    d = step1(m)
+    assert d["hop_y"][2, 0] == 0 and d["moved"][2, 0] == 0  # 'own': zero slope, it stops
+
+
 def test_budget_is_exact_with_inflow_and_outflow(kernel):
     from chuteflow.config import load_config
     from chuteflow.model import Model

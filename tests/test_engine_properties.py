@@ -36,7 +36,7 @@ def cases(draw, max_side=7):
         "rules.stalled_memory": draw(st.sampled_from(["keep", "reset"])),
         "rules.wall_friction": draw(st.sampled_from([0.0, 0.5])),
         "rules.solid_landing": draw(st.sampled_from(["walk_back", "deflect"])),
-        "rules.solid_neighbour": draw(st.sampled_from(["own", "surface"])),
+        "rules.solid_neighbour": draw(st.sampled_from(["own", "surface", "continue"])),
         "boundary.no_slip_rule": draw(st.sampled_from(["zero", "no_memory"])),
         "boundary.left": left, "boundary.right": right, "boundary.top": top, "boundary.bottom": bottom,
         "boundary.inflow_gradient": draw(st.floats(0.0, 20.0)),

@@ -58,6 +58,7 @@ class SolidLanding(str, Enum):
 class SolidNeighbour(str, Enum):
     own = "own"
     surface = "surface"
+    continue_ = "continue"
 
 
 class NoSlipRule(str, Enum):
@@ -82,7 +83,7 @@ class RulesConfig(_Section):
     rounding: Rounding = _p(Rounding.trunc, "how beta*slope becomes a hop length: 'trunc' (int(), toward zero) or 'round' (half away from zero)", "")
     stalled_memory: StalledMemory = _p(StalledMemory.keep, "velocity memory at a point that moves nothing this step: 'keep' it or 'reset' it to zero", "")
     solid_landing: SolidLanding = _p(SolidLanding.walk_back, "a hop landing in a solid cell: 'walk_back' along its line to the first open cell, or 'deflect' sideways along the obstacle face to the nearest open cell of the landing row", "")
-    solid_neighbour: SolidNeighbour = _p(SolidNeighbour.own, "how a cell sees a solid neighbour in Eq. (1): at the cell's 'own' height (zero gradient) or at the solid's empty 'surface' (its base: flow runs into the face)", "")
+    solid_neighbour: SolidNeighbour = _p(SolidNeighbour.own, "how a cell sees a solid neighbour in Eq. (1): at the cell's 'own' height (zero gradient), at the solid's empty 'surface' (its base: flow drains into the face), or 'continue': its base plus the cell's depth (the flow surface carried on over the obstacle)", "")
     g0: float = _p(0.0, "body force g0 = g sin(theta) of section 2.5, added toward +Y to every streamwise gradient", "h.u./cell", ge=-1.0e4, le=1.0e4)
     g0_scale: float = _p(1.0, "factor mapping g0 onto the gradient: the term added is g0 * g0_scale", "1", ge=0.0, le=1.0e4)
     base_slope: float = _p(0.0, "tilt of the fixed base, height lost per cell downstream (2.5, the other way to make an incline)", "h.u./cell", ge=-1.0e4, le=1.0e4)

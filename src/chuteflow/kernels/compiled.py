@@ -51,7 +51,7 @@ from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
 from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
-    I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN,
+    I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
 )
 
 _OPTS = dict(cache=True, nogil=True, error_model="numpy")
@@ -271,15 +271,28 @@ def _inflow_ghost(Z, B, i, ny, top, inflow_q):
 
 
 @njit(**_OPTS)
+def _seen(Z, B, solid, jn, i_n, zc, bc, mode):
+    """Height of neighbour (jn, i_n) as the cell (surface zc, base bc) sees it: a solid one at
+    the cell's own height ('own'), at its empty surface ('surface'), or at its base plus the
+    cell's depth ('continue': the flow surface carried on over the obstacle's base)."""
+    if solid[jn, i_n]:
+        if mode == SOLID_SEEN_OWN:
+            return zc
+        if mode == SOLID_SEEN_CONTINUE:
+            return B[jn, i_n] + (zc - bc)
+    return Z[jn, i_n]
+
+
+@njit(**_OPTS)
 def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     """One cell by the full rule (edges, walls, obstacles): updates vx, vy; returns (q, kx, ky)."""
     ny, nx = Z.shape
-    # a solid neighbour is seen at the cell's own height ('own') or at its (empty) surface
-    own = ip[I_SOLID_NEIGHBOUR] == SOLID_SEEN_OWN
+    sn = ip[I_SOLID_NEIGHBOUR]
     if solid[j, i]:
         vx[j, i] = 0.0
         vy[j, i] = 0.0
         return 0, 0, 0
+    bc = B[j, i]
     alpha, beta, keep, delta = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA]
     body, wallf = fp[F_BODY], fp[F_WALLF]
     rough, rough_rule, rounding, stall_reset = ip[I_ROUGH], ip[I_ROUGH_RULE], ip[I_ROUNDING], ip[I_STALL_RESET]
@@ -289,37 +302,37 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     zc = Z[j, i]
     # --- neighbours (ghost values at edges, the cell's own height for solid neighbours)
     if i > 0:
-        zl = zc if (solid[j, i - 1] and own) else Z[j, i - 1]
+        zl = _seen(Z, B, solid, j, i - 1, zc, bc, sn)
     elif left == PERIODIC:
-        zl = zc if (solid[j, nx - 1] and own) else Z[j, nx - 1]
+        zl = _seen(Z, B, solid, j, nx - 1, zc, bc, sn)
     elif left == STRESS_FREE and nx > 1:
-        zl = zc if (solid[j, 1] and own) else Z[j, 1]
+        zl = _seen(Z, B, solid, j, 1, zc, bc, sn)
     else:
         zl = zc
     if i < nx - 1:
-        zr = zc if (solid[j, i + 1] and own) else Z[j, i + 1]
+        zr = _seen(Z, B, solid, j, i + 1, zc, bc, sn)
     elif right == PERIODIC:
-        zr = zc if (solid[j, 0] and own) else Z[j, 0]
+        zr = _seen(Z, B, solid, j, 0, zc, bc, sn)
     elif right == STRESS_FREE and nx > 1:
-        zr = zc if (solid[j, nx - 2] and own) else Z[j, nx - 2]
+        zr = _seen(Z, B, solid, j, nx - 2, zc, bc, sn)
     else:
         zr = zc
     if j > 0:
-        zu = zc if (solid[j - 1, i] and own) else Z[j - 1, i]
+        zu = _seen(Z, B, solid, j - 1, i, zc, bc, sn)
     elif top == PERIODIC:
-        zu = zc if (solid[ny - 1, i] and own) else Z[ny - 1, i]
+        zu = _seen(Z, B, solid, ny - 1, i, zc, bc, sn)
     elif top == STRESS_FREE and ny > 1:
-        zu = zc if (solid[1, i] and own) else Z[1, i]
+        zu = _seen(Z, B, solid, 1, i, zc, bc, sn)
     elif top == INFLOW_GRADIENT or top == INFLOW_DEPTH or top == INFLOW_HEIGHT:
         zu = _inflow_ghost(Z, B, i, ny, top, inflow_q)
     else:
         zu = zc
     if j < ny - 1:
-        zd = zc if (solid[j + 1, i] and own) else Z[j + 1, i]
+        zd = _seen(Z, B, solid, j + 1, i, zc, bc, sn)
     elif bottom == PERIODIC:
-        zd = zc if (solid[0, i] and own) else Z[0, i]
+        zd = _seen(Z, B, solid, 0, i, zc, bc, sn)
     elif bottom == STRESS_FREE and ny > 1:
-        zd = zc if (solid[ny - 2, i] and own) else Z[ny - 2, i]
+        zd = _seen(Z, B, solid, ny - 2, i, zc, bc, sn)
     elif bottom == OUTFLOW_GRADIENT:
         zd = zc - outflow_q
     elif bottom == FREE_OUTFLOW:
@@ -478,7 +491,7 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, qb, kxb, kyb, s
     which ignore obstacles) of row j and update its velocity memory. ``masked``: a solid cell in
     rows j-1..j+1; ``solid_here``: one in row j."""
     ny, nx = Z.shape
-    if not inner:
+    if not inner or (masked and ip[I_SOLID_NEIGHBOUR] == SOLID_SEEN_CONTINUE):
         for i in range(nx):
             a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
             qb[i] = a

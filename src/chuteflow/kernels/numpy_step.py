@@ -183,8 +183,9 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
     n = ny * nx
     key = _step_key(p.seed, step)
     cells = np.arange(n, dtype=np.uint64).reshape(ny, nx)
-    if p.solid_landing != 0:
-        raise NotImplementedError("the NumPy yardstick implements only solid_landing = 'walk_back'")
+    if p.solid_landing != 0 or p.solid_neighbour == 2:
+        raise NotImplementedError("the NumPy yardstick implements solid_landing = 'walk_back' and "
+                                  "solid_neighbour = 'own' or 'surface' only")
     # solid neighbours seen at their empty surface: Z already holds it, no mask needed
     zl, zr, zu, zd = _neighbours(Z, B, solid if p.solid_neighbour == 0 else np.zeros_like(solid), p)
     tie_x = _random(key, cells, 0) & _U(1)

@@ -20,7 +20,7 @@ LAND_WALK_BACK, LAND_DEFLECT = 0, 1
 #: boundary.no_slip_rule
 NO_SLIP_ZERO, NO_SLIP_NO_MEMORY = 0, 1
 #: rules.solid_neighbour
-SOLID_SEEN_OWN, SOLID_SEEN_SURFACE = 0, 1
+SOLID_SEEN_OWN, SOLID_SEEN_SURFACE, SOLID_SEEN_CONTINUE = 0, 1, 2
 
 
 @dataclass(frozen=True)
@@ -51,7 +51,7 @@ class StepParams:
     seed: int
     solid_landing: int = 0   # 0 walk back, 1 deflect along the obstacle face
     no_slip_rule: int = 0    # 0 v_y = 0 at no-slip wall cells, 1 no velocity memory there
-    solid_neighbour: int = 0  # 0 seen at the cell's own height, 1 at its empty surface (= base)
+    solid_neighbour: int = 0  # 0 own height, 1 its empty surface (= base), 2 its base + own depth
 
     @classmethod
     def from_config(cls, config) -> "StepParams":
@@ -76,7 +76,8 @@ class StepParams:
             seed=int(config.run.seed),
             solid_landing=LAND_WALK_BACK if r.solid_landing.value == "walk_back" else LAND_DEFLECT,
             no_slip_rule=NO_SLIP_ZERO if b.no_slip_rule.value == "zero" else NO_SLIP_NO_MEMORY,
-            solid_neighbour=SOLID_SEEN_OWN if r.solid_neighbour.value == "own" else SOLID_SEEN_SURFACE,
+            solid_neighbour={"own": SOLID_SEEN_OWN, "surface": SOLID_SEEN_SURFACE,
+                             "continue": SOLID_SEEN_CONTINUE}[r.solid_neighbour.value],
         )
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:

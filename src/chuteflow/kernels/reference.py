@@ -148,9 +148,12 @@ class _Grid:
                 return own - max(above - own, 1)
             else:
                 return own
-        if solid[j, i] and self.p.solid_neighbour == 0:
-            return own  # seen at the cell's own height: zero gradient toward an obstacle
-        return int(Z[j, i])  # a solid cell's surface is its base (it holds no material)
+        if solid[j, i]:
+            if self.p.solid_neighbour == 0:
+                return own  # seen at the cell's own height: zero gradient toward an obstacle
+            if self.p.solid_neighbour == 2:  # its base plus the cell's own depth
+                return int(self.B[j, i]) + (own - int(self.B[jc, ic]))
+        return int(Z[j, i])  # (a solid cell's surface is its base: it holds no material)
 
     def inlet_height(self, i):
         Z, B, p = self.Z, self.B, self.p
