@@ -3,7 +3,6 @@ moment) and resumed ends bit-identical to a run that was never interrupted."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess

@@ -71,7 +71,6 @@ import tempfile
 from importlib import resources
 from pathlib import Path
 
-import numpy as np
 
 from chuteflow.config import Config, config_from_dict
 

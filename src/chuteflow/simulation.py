@@ -9,7 +9,7 @@ each fired by a schedule. ``run`` only steps and fires what is due.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Iterable, Protocol
 
 from chuteflow.config import Config, load_config

@@ -12,7 +12,6 @@ time in steps. The model is scale-free: slopes are height units per cell.
 from __future__ import annotations
 
 from enum import Enum
-from typing import Literal
 
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
@@ -220,4 +219,3 @@ SECTIONS: dict[str, type[_Section]] = {
     "run": RunConfig,
 }
 
-_Literal = Literal  # re-exported for type checkers of generated docs

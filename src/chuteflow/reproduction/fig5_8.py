@@ -409,7 +409,6 @@ def run_fig6(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
         m.step(steps - m.state.step)
         d = m.state.depth()
         tr = _chevrons(d, cfg)
-        dom = _dominant(tr)
         n_lam = {s: sum(t["lam"] for t in ts) for s, ts in tr.items()}
         n_v = {s: sum(not t["lam"] for t in ts) for s, ts in tr.items()}
         # Lambda on both walls: the most prominent line near each wall leans upstream away from it

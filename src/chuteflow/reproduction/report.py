@@ -59,7 +59,7 @@ def write_report(results: list[CaseResult], out: Path, *, command: str, elapsed_
     held = sum(1 for c in claims if c["holds"])
     header = (f"chuteflow {__version__} on {platform.node() or 'this machine'} "
               f"({os.cpu_count()} cores), {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}")
-    md = [f"# chuteflow reproduction of the paper's case studies", "",
+    md = ["# chuteflow reproduction of the paper's case studies", "",
           f"{header}. Command: `{command}`. Total time {elapsed_s:.1f} s"
           + (" (fast, CI-sized runs)." if fast else "."), "",
           f"**{held} of {len(claims)} claims hold.** Each `holds` is computed from the measured value; "
