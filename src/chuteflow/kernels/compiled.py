@@ -62,15 +62,18 @@ _K0 = np.uint64(0x9E3779B97F4A7C15)
 _S30 = np.uint64(30)
 _S27 = np.uint64(27)
 _S31 = np.uint64(31)
-_S11 = np.uint64(11)
 _EIGHT = np.uint64(8)
 _ONE = np.uint64(1)
 _U2 = np.uint64(2)
-_U3 = np.uint64(3)
-TWO_M53 = 2.0 ** -53
+_S32 = np.uint64(32)
+_LO32 = np.uint64(0xFFFFFFFF)
+_S20 = np.uint64(20)
+_EXP2 = np.uint64(0x4000000000000000)  # the bits of 2.0
+TWO_M32 = 2.0 ** -32
 HOP_CAP = 1.0e12
 
-STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE_X, STREAM_NOISE_Y, STREAM_DEFLECT = 0, 1, 2, 3, 4
+#: random streams; STREAM_NOISE gives both noise components (stream 3 is unused)
+STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE, STREAM_DEFLECT = 0, 1, 2, 4
 
 #: window choices (rows a hop may reach through the fast path) and their ring sizes
 _WINDOWS = (3, 7, 15, 31)
@@ -152,9 +155,31 @@ def _step_key(seed, step):
     return _mix(h ^ np.uint64(step))
 
 
+@intrinsic
+def _as_f64(typingctx, x):
+    """The float64 whose bits are the uint64 ``x``."""
+    if x != types.uint64:
+        return None
+
+    def codegen(context, builder, signature, args):
+        return builder.bitcast(args[0], context.get_value_type(types.float64))
+
+    return types.float64(x), codegen
+
+
 @njit(**_OPTS)
-def _uniform(seed, step, idx, stream):
-    return float(rand_u64(seed, step, idx, stream) >> _S11) * TWO_M53
+def _noise_signed(h):
+    """``2u - 1`` for both uniforms of :func:`_noise_pair`, without an int-to-float conversion:
+    a 32-bit half ``x`` put in the top of the mantissa of 2.0 is exactly ``2 + x * 2**-31``, and
+    subtracting 3 is exact, so this equals ``2 * (x * 2**-32) - 1`` bit for bit."""
+    return (_as_f64(_EXP2 | ((h >> _S32) << _S20)) - 3.0,
+            _as_f64(_EXP2 | ((h & _LO32) << _S20)) - 3.0)
+
+
+@njit(**_OPTS)
+def _noise_pair(h):
+    """Both noise uniforms from one word: the high and the low 32 bits, each times 2**-32."""
+    return float(np.int64(h >> _S32)) * TWO_M32, float(np.int64(h & _LO32)) * TWO_M32
 
 
 @njit(**_OPTS)
@@ -357,8 +382,9 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     gy = sy * INV_SCALE + body
     # --- diffusion (2.1)
     if delta > 0.0:
-        gx = gx + delta * (2.0 * _uniform(seed, step, idx, STREAM_NOISE_X) - 1.0)
-        gy = gy + delta * (2.0 * _uniform(seed, step, idx, STREAM_NOISE_Y) - 1.0)
+        ux, uy = _noise_pair(rand_u64(seed, step, idx, STREAM_NOISE))
+        gx = gx + delta * (2.0 * ux - 1.0)
+        gy = gy + delta * (2.0 * uy - 1.0)
     fric = (i == 0 and left == WALL_FRICTION) or (i == nx - 1 and right == WALL_FRICTION)
     if fric and wallf > 0.0:
         a = abs(gy) - wallf
@@ -454,11 +480,9 @@ def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, tgt, s2, lo, hi, key, ba
         gx = ((sxb[i] ^ s2) - s2) * INV_SCALE
         gy = syb[i] * INV_SCALE + body
         if noise:
-            c = np.uint64(base + i) * _EIGHT
-            ux = float(_mix(key ^ (c + _U2)) >> _S11) * TWO_M53
-            uy = float(_mix(key ^ (c + _U3)) >> _S11) * TWO_M53
-            gx = gx + delta * (2.0 * ux - 1.0)
-            gy = gy + delta * (2.0 * uy - 1.0)
+            nx_, ny_ = _noise_signed(_mix(key ^ (np.uint64(base + i) * _EIGHT + _U2)))
+            gx = gx + delta * nx_
+            gy = gy + delta * ny_
         wx = gx + keep * vxr[i]
         wy = gy + keep * vyr[i]
         kx = _hop(beta * wx, rounding)

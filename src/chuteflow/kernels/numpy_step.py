@@ -200,8 +200,9 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
     gx = sx * INV_SCALE
     gy = sy * INV_SCALE + p.body
     if p.delta > 0.0:
-        ux = (_random(key, cells, 2) >> _U(11)).astype(np.float64) * 2.0 ** -53
-        uy = (_random(key, cells, 3) >> _U(11)).astype(np.float64) * 2.0 ** -53
+        h = _random(key, cells, 2)  # one word: high half -> x, low half -> y (32 bits each)
+        ux = (h >> _U(32)).astype(np.float64) * 2.0 ** -32
+        uy = (h & _U(0xFFFFFFFF)).astype(np.float64) * 2.0 ** -32
         gx = gx + p.delta * (2.0 * ux - 1.0)
         gy = gy + p.delta * (2.0 * uy - 1.0)
     col = np.arange(nx)

@@ -43,7 +43,14 @@ def random_uniform(seed: int, step: int, cell: int, stream: int) -> float:
     return float(random_word(seed, step, cell, stream) >> 11) * 2.0 ** -53
 
 
-TIE_X, TIE_Y, NOISE_X, NOISE_Y, DEFLECT = 0, 1, 2, 3, 4
+def random_pair(seed: int, step: int, cell: int, stream: int) -> tuple[float, float]:
+    """Two uniforms on [0, 1) with 32 random bits each, from one word: its high and low halves."""
+    h = random_word(seed, step, cell, stream)
+    return float(h >> 32) * 2.0 ** -32, float(h & 0xFFFFFFFF) * 2.0 ** -32
+
+
+#: random streams; NOISE gives both noise components (stream 3 is unused)
+TIE_X, TIE_Y, NOISE, DEFLECT = 0, 1, 2, 4
 
 
 @dataclass
@@ -267,8 +274,9 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
             gy = sy * INV_SCALE + p.body
             # diffusion (2.1)
             if p.delta > 0.0:
-                gx = gx + p.delta * (2.0 * random_uniform(p.seed, step, cell, NOISE_X) - 1.0)
-                gy = gy + p.delta * (2.0 * random_uniform(p.seed, step, cell, NOISE_Y) - 1.0)
+                ux, uy = random_pair(p.seed, step, cell, NOISE)
+                gx = gx + p.delta * (2.0 * ux - 1.0)
+                gy = gy + p.delta * (2.0 * uy - 1.0)
             on_friction_wall = (i == 0 and g.left is BoundaryKind.wall_friction) or (
                 i == nx - 1 and g.right is BoundaryKind.wall_friction)
             on_no_slip_wall = (i == 0 and g.left is BoundaryKind.no_slip) or (
