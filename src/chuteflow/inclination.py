@@ -258,16 +258,27 @@ def _stopping(pr: _Probe, s_ref: float, p: dict, log: list) -> tuple[float, floa
             stopped = s
         if s < 1e-6 * s_ref:
             return 0.0, flowing_s
-    lo, hi = stopped, flowing_s
+    return _bisect(pr, stopped, flowing_s, flowing_state, restart_from="flowing", tag="stop:bisect",
+                   s_ref=s_ref, p=p, log=log)
+
+
+def _bisect(pr: _Probe, lo: float, hi: float, state, *, restart_from: str, tag: str, s_ref: float,
+            p: dict, log: list) -> tuple[float, float]:
+    """Bisect [lo, hi] (lo does not flow, hi flows) down to ``tol * s_ref``. Each probe restarts
+    from the last ``restart_from`` state ("flowing" for the stopping inclination, "rest" for
+    the starting one), so that the history of the layer is the protocol's."""
     while hi - lo > p["tol"] * s_ref:
         mid = 0.5 * (lo + hi)
-        m = pr.model(mid, flowing_state)
+        m = pr.model(mid, state)
         q = pr.run(m, int(p["stage"]))
-        log.append(("stop:bisect", mid, q))
-        if pr.flows(q):
-            hi, flowing_state = mid, m.state.copy()
+        log.append((tag, mid, q))
+        flows = pr.flows(q)
+        if flows:
+            hi = mid
         else:
             lo = mid
+        if flows == (restart_from == "flowing"):
+            state = m.state.copy()
     return lo, hi
 
 
@@ -296,17 +307,8 @@ def _starting(pr: _Probe, s_start: float, s_ref: float, p: dict, log: list) -> t
             rest_s, rest_state = s, m.state.copy()
         if s > 1e3 * s_ref:
             raise RuntimeError(f"stall protocol: the layer does not start even at inclination {s:.4g}")
-    lo, hi = rest_s, started
-    while hi - lo > p["tol"] * s_ref:
-        mid = 0.5 * (lo + hi)
-        m = pr.model(mid, rest_state)
-        q = pr.run(m, int(p["stage"]))
-        log.append(("start:bisect", mid, q))
-        if pr.flows(q):
-            hi = mid
-        else:
-            lo, rest_state = mid, m.state.copy()
-    return lo, hi
+    return _bisect(pr, rest_s, started, rest_state, restart_from="rest", tag="start:bisect",
+                   s_ref=s_ref, p=p, log=log)
 
 
 def measure_stall(config: Config | None = None, *, use_cache: bool = True, **protocol) -> dict:
