@@ -79,6 +79,16 @@ STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE, STREAM_DEFLECT = 0, 1, 2, 4
 _WINDOWS = (3, 7, 15, 31)
 
 
+def _emit_atomic_add(context, builder, signature, args, ordering):
+    """LLVM ``atomicrmw add`` on ``arr[idx]`` (1-D int64, no bounds check); returns the old value."""
+    aryty, idxty, valty = signature.args
+    ary = context.make_array(aryty)(context, builder, args[0])
+    i = context.cast(builder, args[1], idxty, types.intp)
+    v = context.cast(builder, args[2], valty, types.int64)
+    ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i], wraparound=False)
+    return builder.atomic_rmw("add", ptr, v, ordering)
+
+
 @intrinsic
 def _atomic_add(typingctx, arr, idx, val):
     """``arr[idx] += val`` as one atomic integer add (1-D int64 array, no bounds check)."""
@@ -87,12 +97,7 @@ def _atomic_add(typingctx, arr, idx, val):
     sig = types.void(arr, idx, val)
 
     def codegen(context, builder, signature, args):
-        aryty, idxty, valty = signature.args
-        ary = context.make_array(aryty)(context, builder, args[0])
-        i = context.cast(builder, args[1], idxty, types.intp)
-        v = context.cast(builder, args[2], valty, types.int64)
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i], wraparound=False)
-        builder.atomic_rmw("add", ptr, v, "monotonic")
+        _emit_atomic_add(context, builder, signature, args, "monotonic")
         return context.get_dummy_value()
 
     return sig, codegen
@@ -106,12 +111,7 @@ def _fetch_add(typingctx, arr, idx, val):
     sig = types.int64(arr, idx, val)
 
     def codegen(context, builder, signature, args):
-        aryty, idxty, valty = signature.args
-        ary = context.make_array(aryty)(context, builder, args[0])
-        i = context.cast(builder, args[1], idxty, types.intp)
-        v = context.cast(builder, args[2], valty, types.int64)
-        ptr = cgutils.get_item_pointer(context, builder, aryty, ary, [i], wraparound=False)
-        return builder.atomic_rmw("add", ptr, v, "seq_cst")
+        return _emit_atomic_add(context, builder, signature, args, "seq_cst")
 
     return sig, codegen
 
