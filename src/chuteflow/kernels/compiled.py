@@ -75,6 +75,9 @@ HOP_CAP = 1.0e12
 #: random streams; STREAM_NOISE gives both noise components (stream 3 is unused)
 STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE, STREAM_DEFLECT = 0, 1, 2, 4
 
+#: cells per strip of a row in the vector loops (a strip's buffers stay in L1)
+STRIP = 256
+
 #: window choices (rows a hop may reach through the fast path) and their ring sizes
 _WINDOWS = (3, 7, 15, 31)
 
@@ -420,13 +423,14 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
 @njit(**_OPTS)
 def _nbrs(Zu, Zc, Zd, Su, Sc, Sd, i, masked):
     """Heights seen from inner cell i toward -x, +x, -y, +y (a solid neighbour shows the cell's own)."""
-    zc = Zc[i]
-    zl, zr, zu, zd = Zc[i - 1], Zc[i + 1], Zu[i], Zd[i]
+    u = np.uint64(i)  # unsigned: no negative-index wrap-around, so the loops vectorise
+    zc = Zc[u]
+    zl, zr, zu, zd = Zc[u - _ONE], Zc[u + _ONE], Zu[u], Zd[u]
     if masked:
-        zl = zc if Sc[i - 1] else zl
-        zr = zc if Sc[i + 1] else zr
-        zu = zc if Su[i] else zu
-        zd = zc if Sd[i] else zd
+        zl = zc if Sc[u - _ONE] else zl
+        zr = zc if Sc[u + _ONE] else zr
+        zu = zc if Su[u] else zu
+        zd = zc if Sd[u] else zd
     return zc, zl, zr, zu, zd
 
 
@@ -445,8 +449,9 @@ def _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, masked):
         ud = zc - zd
         r2 = ud if ud > um else -um
         sy = r2 if (um > 0) | (ud > 0) else 0
-        sxb[i] = sx
-        syb[i] = sy
+        u = np.uint64(i)
+        sxb[u] = sx
+        syb[u] = sy
         ties += ((dm == dp) & (dp > 0)) | ((um == ud) & (ud > 0))
     return ties
 
@@ -468,57 +473,80 @@ def _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, key, base, masked
 
 
 @njit(**_OPTS)
-def _transfer(Zc, Bc, vxr, vyr, sxb, syb, qb, kxb, kyb, tgt, s2, lo, hi, key, base,
-              alpha, beta, keep, delta, body, rounding, stall_reset, j, rlo, rhi, M, noise, pshift):
-    """Eqs. (2)-(4) for the interior cells [lo, hi) of a row: velocity memory in place, amounts
-    and hops into the row buffers (a cell that moves nothing gets a zero hop), and the flat
-    index in the ring of where each lands when that is a plain hop onto rows [rlo, rhi) inside
-    the grid (-1: rare path). ``noise`` and ``rounding`` are compile-time constants at the call
-    sites (one specialised loop each)."""
-    nx = Zc.shape[0]
+def _memory(vxr, vyr, sxb, syb, s2, lo, hi, key, base, keep, delta, body, noise):
+    """Eq. (4) for the interior cells [lo, hi) of a row, in place: ``w = g + keep * w_prev``,
+    with ``g`` the slope (plus body force and, when ``noise``, diffusion noise).
+
+    Split from :func:`_move` on purpose: each loop then has a short chain of dependent
+    instructions per cell, and the out-of-order core keeps several vectors in flight
+    (one fused loop was bound by that chain, mostly the hash's two 64-bit multiplies)."""
     for i in range(lo, hi):
-        gx = ((sxb[i] ^ s2) - s2) * INV_SCALE
-        gy = syb[i] * INV_SCALE + body
+        u = np.uint64(i)  # unsigned: no negative-index wrap-around, so the loop vectorises
+        # every load before the first store: rows of the state arrays often share their
+        # address modulo 4096 (power-of-two widths), and a load behind a store to such an
+        # address waits for it (4K aliasing)
+        ox = vxr[u]
+        oy = vyr[u]
+        gx = ((sxb[u] ^ s2) - s2) * INV_SCALE
+        gy = syb[u] * INV_SCALE + body
         if noise:
             nx_, ny_ = _noise_signed(_mix(key ^ (np.uint64(base + i) * _EIGHT + _U2)))
             gx = gx + delta * nx_
             gy = gy + delta * ny_
-        wx = gx + keep * vxr[i]
-        wy = gy + keep * vyr[i]
+        vxr[u] = gx + keep * ox
+        vyr[u] = gy + keep * oy
+
+
+@njit(**_OPTS)
+def _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, rounding, stall_reset,
+          j, rlo, rhi, M, pshift):
+    """Eqs. (2)-(3) for the interior cells [lo, hi) of a row, from the velocity memory ``w``
+    that :func:`_memory` left: amounts and hops into the row buffers (a cell that moves
+    nothing gets a zero hop), the amount taken off the cell's own slot ``own`` of the ring,
+    and the flat index in the ring of where each lands when that is a plain hop onto rows
+    [rlo, rhi) inside the grid (-1: rare path). ``rounding`` is a compile-time constant at the
+    call sites (one specialised loop each)."""
+    nx = Zc.shape[0]
+    for i in range(lo, hi):
+        u = np.uint64(i)  # unsigned: no negative-index wrap-around, so the loop vectorises
+        wx = vxr[u]  # every load before the first store (4K aliasing, see _memory)
+        wy = vyr[u]
+        mat = Zc[u] - Bc[u]
+        left = own[u]
         kx = _hop(beta * wx, rounding)
         ky = _hop(beta * wy, rounding)
-        mat = Zc[i] - Bc[i]
         a = alpha * (abs(wx) + abs(wy)) * SCALE
         amt = mat if a >= mat else int(a)
         move = ((kx != 0) | (ky != 0)) & (mat > 0) & (amt > 0)
         amt = amt if move else 0
         reset = (stall_reset != 0) & (not move)
-        wx = 0.0 if reset else wx
-        wy = 0.0 if reset else wy
-        vxr[i] = wx
-        vyr[i] = wy
-        qb[i] = amt
+        vxr[u] = 0.0 if reset else wx
+        vyr[u] = 0.0 if reset else wy
+        qb[u] = amt
+        own[u] = left - amt
         kx = kx if move else 0
         ky = ky if move else 0
-        kxb[i] = kx
-        kyb[i] = ky
+        kxb[u] = kx
+        kyb[u] = ky
         ty = j + ky
         tx = i + kx
         ok = (ty >= rlo) & (ty < rhi) & (tx >= 0) & (tx < nx)
-        tgt[i] = (((ty & M) << pshift) + tx) if ok else -1
+        tgt[u] = (((ty & M) << pshift) + tx) if ok else -1
 
 
 @njit(**_OPTS)
-def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, qb, kxb, kyb, sxb, syb, tgt, step,
-              key, fp, ip, rlo, rhi, M, pshift):
+def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, own, qb, kxb, kyb, sxb, syb, tgt,
+              step, key, fp, ip, rlo, rhi, M, pshift):
     """Fill the row buffers q, kx, ky (and, for an ``inner`` row, the ring targets of plain hops,
-    which ignore obstacles) of row j and update its velocity memory. ``masked``: a solid cell in
-    rows j-1..j+1; ``solid_here``: one in row j."""
+    which ignore obstacles) of row j, update its velocity memory and take what each cell emits
+    off its slot in ``own`` (the row's delta in the ring). ``masked``: a solid cell in rows
+    j-1..j+1; ``solid_here``: one in row j."""
     ny, nx = Z.shape
     if not inner or (masked and ip[I_SOLID_NEIGHBOUR] == SOLID_SEEN_CONTINUE):
         for i in range(nx):
             a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
             qb[i] = a
+            own[i] -= a
             kxb[i] = kx
             kyb[i] = ky
         return
@@ -529,43 +557,43 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, qb, kxb, kyb, s
     Zu, Zc, Zd = Z[j - 1], Z[j], Z[j + 1]
     Su, Sc, Sd = solid[j - 1], solid[j], solid[j + 1]
     base = j * nx
-    # solid neighbours seen at their empty surface need no mask: Z holds it already
-    if masked and ip[I_SOLID_NEIGHBOUR] == SOLID_SEEN_OWN:
-        ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, True)
-        if ties > 0:
-            _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, key, base, True)
-    else:
-        ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, False)
-        if ties > 0:
-            _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, 1, nx - 1, key, base, False)
     alpha, beta, keep, delta, body = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA], fp[F_BODY]
-    stall = ip[I_STALL_RESET]
-    if delta > 0.0:
-        if ip[I_ROUNDING] == 0:
-            _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
-                      alpha, beta, keep, delta, body, 0, stall, j, rlo, rhi, M, True, pshift)
+    stall, rounding = ip[I_STALL_RESET], ip[I_ROUNDING]
+    Bc, vxr, vyr = B[j], vx[j], vy[j]
+    # solid neighbours seen at their empty surface need no mask: Z holds it already
+    mask = masked and ip[I_SOLID_NEIGHBOUR] == SOLID_SEEN_OWN
+    # strips of STRIP cells: a strip's row buffers and state stay in L1 between the loops
+    for lo in range(1, nx - 1, STRIP):
+        hi = lo + STRIP if lo + STRIP < nx - 1 else nx - 1
+        if mask:
+            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, True)
         else:
-            _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
-                      alpha, beta, keep, delta, body, 1, stall, j, rlo, rhi, M, True, pshift)
-    else:
-        if ip[I_ROUNDING] == 0:
-            _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
-                      alpha, beta, keep, delta, body, 0, stall, j, rlo, rhi, M, False, pshift)
+            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, False)
+        if ties > 0:
+            _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, key, base, mask)
+        if delta > 0.0:
+            _memory(vxr, vyr, sxb, syb, s2, lo, hi, key, base, keep, delta, body, True)
         else:
-            _transfer(Zc, B[j], vx[j], vy[j], sxb, syb, qb, kxb, kyb, tgt, s2, 1, nx - 1, key, base,
-                      alpha, beta, keep, delta, body, 1, stall, j, rlo, rhi, M, False, pshift)
+            _memory(vxr, vyr, sxb, syb, s2, lo, hi, key, base, keep, delta, body, False)
+        if rounding == 0:
+            _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 0, stall, j,
+                  rlo, rhi, M, pshift)
+        else:
+            _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 1, stall, j,
+                  rlo, rhi, M, pshift)
     if solid_here:
-        vxr, vyr = vx[j], vy[j]
         for i in range(1, nx - 1):
             if Sc[i]:
                 vxr[i] = 0.0
                 vyr[i] = 0.0
+                own[i] += qb[i]
                 qb[i] = 0
                 kxb[i] = 0
                 kyb[i] = 0
     for i in (0, nx - 1):
         a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
         qb[i] = a
+        own[i] -= a
         kxb[i] = kx
         kyb[i] = ky
         tgt[i] = -1
@@ -634,17 +662,15 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
         inner = 0 < j < ny - 1 and nx >= 3
         masked = inner and solidcum[j + 2] - solidcum[j - 1] != 0
         here = solidcum[j + 1] - solidcum[j] != 0
-        _emit_row(j, Z, B, solid, vx, vy, inner, masked, here, qb, kxb, kyb, sxb, syb, tgt, step,
-                  key, fp, ip, lo, hi, M, pshift)
+        own = ring[j & M]
+        _emit_row(j, Z, B, solid, vx, vy, inner, masked, here, own, qb, kxb, kyb, sxb, syb, tgt,
+                  step, key, fp, ip, lo, hi, M, pshift)
         clean = inner and not wsolid
         if want:
             for i in range(nx):
                 dq[j, i] = qb[i]
                 dkx[j, i] = kxb[i]
                 dky[j, i] = kyb[i]
-        own = ring[j & M]
-        for i in range(nx):
-            own[i] -= qb[i]
         if clean:
             for i in range(nx):
                 t = tgt[i]
