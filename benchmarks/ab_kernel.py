@@ -1,0 +1,85 @@
+"""A/B timing of the compiled kernel against the kernel of another git revision, in one process.
+
+    python benchmarks/ab_kernel.py --rev HEAD~1                      # 1024x1024, visc_noise, 1 thread
+    python benchmarks/ab_kernel.py --rev 18b0210 --size 4096 --threads 2 --reps 3
+
+On a shared machine absolute rates drift by tens of percent from minute to minute; timing the
+two kernels alternately in one process, on identical states, and taking the best of several
+repetitions each, gives a ratio that holds. It also checks that both give the same heights.
+
+The other revision's ``kernels/compiled.py`` is copied into a temporary folder and imported as a
+module of its own (it imports the rest of ``chuteflow`` from the working tree, so the two must
+share the parameter packing and the boundary constants).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numba
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_step import RULES, config  # noqa: E402
+
+from chuteflow.kernels import compiled as current  # noqa: E402
+from chuteflow.model import Model  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def load_revision(rev: str, folder: Path):
+    """The module ``kernels/compiled.py`` as it was at ``rev``."""
+    src = subprocess.run(["git", "show", f"{rev}:src/chuteflow/kernels/compiled.py"], cwd=ROOT,
+                         check=True, capture_output=True, text=True).stdout
+    path = folder / "compiled_ab.py"
+    path.write_text(src)
+    spec = importlib.util.spec_from_file_location("compiled_ab", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--rev", required=True, help="git revision of the other kernel (A)")
+    ap.add_argument("--size", type=int, default=1024)
+    ap.add_argument("--rules", default="visc_noise", choices=sorted(RULES))
+    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--steps", type=int, default=10)
+    ap.add_argument("--reps", type=int, default=8)
+    a = ap.parse_args(argv)
+    numba.set_num_threads(a.threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        other = load_revision(a.rev, Path(tmp))
+        runs = {}
+        for name, kernel in (("A " + a.rev, other), ("B working tree", current)):
+            m = Model(config(a.size, a.rules))
+            s = m.state
+            fp, ip = m._packed
+            kernel.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, 2, fp, ip)
+            runs[name] = (kernel, s, fp, ip, [float("inf")])
+        for rep in range(a.reps):
+            for kernel, s, fp, ip, best in runs.values():
+                t = time.perf_counter()
+                kernel.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory,
+                               2 + a.steps * rep, a.steps, fp, ip)
+                best[0] = min(best[0], time.perf_counter() - t)
+    (na, ra), (nb, rb) = runs.items()
+    cells = a.size * a.size * a.steps
+    same = np.array_equal(ra[1].height, rb[1].height) and np.array_equal(ra[1].vx, rb[1].vx)
+    print(f"{a.size}x{a.size} {a.rules}, {a.threads} thread(s), best of {a.reps} x {a.steps} steps")
+    print(f"  {na}: {cells / ra[4][0] / 1e6:.1f} M cell-updates/s")
+    print(f"  {nb}: {cells / rb[4][0] / 1e6:.1f} M cell-updates/s")
+    print(f"  B / A = {ra[4][0] / rb[4][0]:.3f}; results {'identical' if same else 'DIFFERENT'}")
+    return 0 if same else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
