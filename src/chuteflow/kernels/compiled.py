@@ -504,8 +504,8 @@ def _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, roundin
     that :func:`_memory` left: amounts and hops into the row buffers (a cell that moves
     nothing gets a zero hop), the amount taken off the cell's own slot ``own`` of the ring,
     and the flat index in the ring of where each lands when that is a plain hop onto rows
-    [rlo, rhi) inside the grid (-1: rare path). ``rounding`` is a compile-time constant at the
-    call sites (one specialised loop each)."""
+    [rlo, rhi) inside the grid (-1: rare path). ``rounding`` and ``stall_reset`` are
+    compile-time constants at the call sites (one specialised loop each)."""
     nx = Zc.shape[0]
     for i in range(lo, hi):
         u = np.uint64(i)  # unsigned: no negative-index wrap-around, so the loop vectorises
@@ -519,9 +519,9 @@ def _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, roundin
         amt = mat if a >= mat else int(a)
         move = ((kx != 0) | (ky != 0)) & (mat > 0) & (amt > 0)
         amt = amt if move else 0
-        reset = (stall_reset != 0) & (not move)
-        vxr[u] = 0.0 if reset else wx
-        vyr[u] = 0.0 if reset else wy
+        if stall_reset:  # a compile-time constant: the default rule keeps w and stores nothing
+            vxr[u] = wx if move else 0.0
+            vyr[u] = wy if move else 0.0
         qb[u] = amt
         own[u] = left - amt
         kx = kx if move else 0
@@ -575,11 +575,17 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, own, qb, kxb, k
             _memory(vxr, vyr, sxb, syb, s2, lo, hi, key, base, keep, delta, body, True)
         else:
             _memory(vxr, vyr, sxb, syb, s2, lo, hi, key, base, keep, delta, body, False)
-        if rounding == 0:
-            _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 0, stall, j,
+        if rounding == 0 and stall == 0:
+            _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 0, False, j,
+                  rlo, rhi, M, pshift)
+        elif rounding == 0:
+            _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 0, True, j,
+                  rlo, rhi, M, pshift)
+        elif stall == 0:
+            _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 1, False, j,
                   rlo, rhi, M, pshift)
         else:
-            _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 1, stall, j,
+            _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 1, True, j,
                   rlo, rhi, M, pshift)
     if solid_here:
         for i in range(1, nx - 1):
