@@ -517,7 +517,8 @@ def _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, roundin
         ky = _hop(beta * wy, rounding)
         a = alpha * (abs(wx) + abs(wy)) * SCALE
         amt = mat if a >= mat else int(a)
-        move = ((kx != 0) | (ky != 0)) & (mat > 0) & (amt > 0)
+        # (amt > 0 implies mat > 0: with mat <= 0, a >= 0 >= mat gives amt = mat)
+        move = ((kx != 0) | (ky != 0)) & (amt > 0)
         amt = amt if move else 0
         if stall_reset:  # a compile-time constant: the default rule keeps w and stores nothing
             vxr[u] = wx if move else 0.0
@@ -530,7 +531,8 @@ def _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, roundin
         kyb[u] = ky
         ty = j + ky
         tx = i + kx
-        ok = (ty >= rlo) & (ty < rhi) & (tx >= 0) & (tx < nx)
+        # rlo <= ty < rhi and 0 <= tx < nx, as one unsigned compare each
+        ok = (np.uint64(ty - rlo) < np.uint64(rhi - rlo)) & (np.uint64(tx) < np.uint64(nx))
         tgt[u] = (((ty & M) << pshift) + tx) if ok else -1
 
 
@@ -565,16 +567,27 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, own, qb, kxb, k
     # strips of STRIP cells: a strip's row buffers and state stay in L1 between the loops
     for lo in range(1, nx - 1, STRIP):
         hi = lo + STRIP if lo + STRIP < nx - 1 else nx - 1
+        # the sign masks and switches as constants at each call: one branch-free loop each
         if mask:
-            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, True)
+            if s1 == 0:
+                ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, 0, lo, hi, True)
+            else:
+                ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, -1, lo, hi, True)
+        elif s1 == 0:
+            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, 0, lo, hi, False)
         else:
-            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, False)
+            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, -1, lo, hi, False)
         if ties > 0:
             _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, key, base, mask)
         if delta > 0.0:
-            _memory(vxr, vyr, sxb, syb, s2, lo, hi, key, base, keep, delta, body, True)
+            if s2 == 0:
+                _memory(vxr, vyr, sxb, syb, 0, lo, hi, key, base, keep, delta, body, True)
+            else:
+                _memory(vxr, vyr, sxb, syb, -1, lo, hi, key, base, keep, delta, body, True)
+        elif s2 == 0:
+            _memory(vxr, vyr, sxb, syb, 0, lo, hi, key, base, keep, delta, body, False)
         else:
-            _memory(vxr, vyr, sxb, syb, s2, lo, hi, key, base, keep, delta, body, False)
+            _memory(vxr, vyr, sxb, syb, -1, lo, hi, key, base, keep, delta, body, False)
         if rounding == 0 and stall == 0:
             _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 0, False, j,
                   rlo, rhi, M, pshift)
