@@ -44,7 +44,7 @@ from numba.core import cgutils
 from numba.extending import intrinsic
 
 from chuteflow.boundaries import (
-    FREE_OUTFLOW, INFLOW_DEPTH, INFLOW_GRADIENT, INFLOW_HEIGHT, OUTFLOW_GRADIENT, PERIODIC,
+    FREE_OUTFLOW, INFLOW_DEPTH, INFLOW_GRADIENT, INFLOW_HEIGHT, NO_FLUX, OUTFLOW_GRADIENT, PERIODIC,
     STRESS_FREE, NO_SLIP, WALL_FRICTION,
 )
 from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
@@ -473,6 +473,46 @@ def _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, key, base, masked
 
 
 @njit(**_OPTS)
+def _edge_slopes(Zu, Zc, Zd, sxb, syb, s1, i, zside, key, base):
+    """Signed drops of Eq. (1) of the edge cell ``i`` (0 or nx - 1) of an inner row without
+    solid cells nearby, ties settled by the coin as in :func:`_settle_ties`; ``zside`` is the
+    ghost height beyond the edge (the rule of a periodic, stress-free or no-flux edge)."""
+    nx = Zc.shape[0]
+    zc = Zc[i]
+    if i == 0:
+        zl, zr = zside, Zc[1]
+    else:
+        zl, zr = Zc[nx - 2], zside
+    dm = ((zc - zl) ^ s1) - s1
+    dp = ((zc - zr) ^ s1) - s1
+    if dm == dp and dp > 0:
+        sx = dp if (_mix(key ^ (np.uint64(base + i) * _EIGHT)) & _ONE) else -dm
+    else:
+        r = dp if dp > dm else -dm
+        sx = r if (dm > 0) | (dp > 0) else 0
+    um = zc - Zu[i]
+    ud = zc - Zd[i]
+    if um == ud and ud > 0:
+        sy = ud if (_mix(key ^ (np.uint64(base + i) * _EIGHT + _ONE)) & _ONE) else -um
+    else:
+        r2 = ud if ud > um else -um
+        sy = r2 if (um > 0) | (ud > 0) else 0
+    sxb[i] = sx
+    syb[i] = sy
+
+
+@njit(**_OPTS)
+def _ghost_x(Zc, i, kind):
+    """The height beyond edge cell ``i`` of a row for the edge kinds :func:`_edge_slopes` takes."""
+    nx = Zc.shape[0]
+    if kind == PERIODIC:
+        return Zc[nx - 1] if i == 0 else Zc[0]
+    if kind == STRESS_FREE:
+        return Zc[1] if i == 0 else Zc[nx - 2]
+    return Zc[i]  # no_flux: the cell's own height, zero gradient
+
+
+@njit(**_OPTS)
 def _memory(vxr, vyr, sxb, syb, s2, lo, hi, key, base, keep, delta, body, noise):
     """Eq. (4) for the interior cells [lo, hi) of a row, in place: ``w = g + keep * w_prev``,
     with ``g`` the slope (plus body force and, when ``noise``, diffusion noise).
@@ -564,21 +604,35 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, own, qb, kxb, k
     Bc, vxr, vyr = B[j], vx[j], vy[j]
     # solid neighbours seen at their empty surface need no mask: Z holds it already
     mask = masked and ip[I_SOLID_NEIGHBOUR] == SOLID_SEEN_OWN
+    # edge cells of periodic, stress-free and no-flux edges go through the vector loops too
+    # (their x-slope from the ghost height); walls and obstacles take the full rule below
+    left, right = ip[I_LEFT], ip[I_RIGHT]
+    edges = (not masked and (left == PERIODIC or left == STRESS_FREE or left == NO_FLUX)
+             and (right == PERIODIC or right == STRESS_FREE or right == NO_FLUX))
+    if edges:
+        _edge_slopes(Zu, Zc, Zd, sxb, syb, s1, 0, _ghost_x(Zc, 0, left), key, base)
+        _edge_slopes(Zu, Zc, Zd, sxb, syb, s1, nx - 1, _ghost_x(Zc, nx - 1, right), key, base)
+        c0, c1 = 0, nx
+    else:
+        c0, c1 = 1, nx - 1
     # strips of STRIP cells: a strip's row buffers and state stay in L1 between the loops
-    for lo in range(1, nx - 1, STRIP):
-        hi = lo + STRIP if lo + STRIP < nx - 1 else nx - 1
+    for lo in range(c0, c1, STRIP):
+        hi = lo + STRIP if lo + STRIP < c1 else c1
+        # the slopes of the inner cells of the strip
+        slo = lo if lo > 1 else 1
+        shi = hi if hi < nx - 1 else nx - 1
         # the sign masks and switches as constants at each call: one branch-free loop each
         if mask:
             if s1 == 0:
-                ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, 0, lo, hi, True)
+                ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, 0, slo, shi, True)
             else:
-                ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, -1, lo, hi, True)
+                ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, -1, slo, shi, True)
         elif s1 == 0:
-            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, 0, lo, hi, False)
+            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, 0, slo, shi, False)
         else:
-            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, -1, lo, hi, False)
+            ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, -1, slo, shi, False)
         if ties > 0:
-            _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, lo, hi, key, base, mask)
+            _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, slo, shi, key, base, mask)
         if delta > 0.0:
             if s2 == 0:
                 _memory(vxr, vyr, sxb, syb, 0, lo, hi, key, base, keep, delta, body, True)
@@ -609,13 +663,14 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, own, qb, kxb, k
                 qb[i] = 0
                 kxb[i] = 0
                 kyb[i] = 0
-    for i in (0, nx - 1):
-        a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
-        qb[i] = a
-        own[i] -= a
-        kxb[i] = kx
-        kyb[i] = ky
-        tgt[i] = -1
+    if not edges:
+        for i in (0, nx - 1):
+            a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
+            qb[i] = a
+            own[i] -= a
+            kxb[i] = kx
+            kyb[i] = ky
+            tgt[i] = -1
 
 
 @njit(**_OPTS)
