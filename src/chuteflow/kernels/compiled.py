@@ -714,6 +714,23 @@ def _finish_row(r, Z, ring, H, j0, j1, L, M):
 
 
 @njit(**_OPTS)
+def _scatter(ringf, qb, tgt, nx, rare):
+    """The plain hops of a row: ``ringf[tgt[i]] += qb[i]`` wherever ``tgt[i] >= 0``. The cells
+    that emit and must take the rare path (``tgt[i] < 0``) are listed in ``rare``; returns how
+    many there are."""
+    n = 0
+    for i in range(nx):
+        u = np.uint64(i)
+        t = tgt[u]
+        if t >= 0:
+            ringf[np.uint64(t)] += qb[u]
+        elif qb[u] != 0:
+            rare[n] = i
+            n += 1
+    return n
+
+
+@njit(**_OPTS)
 def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, kyb, sxb, syb, tgt,
           L, step, key, fp, ip, want, dq, dkx, dky):
     """One step of the rows [j0, j1); returns (outflow, number of spilled deposits).
@@ -746,18 +763,15 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
                 dkx[j, i] = kxb[i]
                 dky[j, i] = kyb[i]
         if clean:
-            for i in range(nx):
-                t = tgt[i]
-                if t >= 0:
-                    ringf[t] += qb[i]
+            # the slope buffer is free once the row has emitted: it lists the rare cells
+            for k in range(_scatter(ringf, qb, tgt, nx, sxb)):
+                i = sxb[k]
+                a = qb[i]
+                t = _land(j, i, kyb[i], kxb[i], solid, ny, nx, left, right, top, bottom, ip, step)
+                if t < 0:
+                    out += a
                 else:
-                    a = qb[i]
-                    if a != 0:
-                        t = _land(j, i, kyb[i], kxb[i], solid, ny, nx, left, right, top, bottom, ip, step)
-                        if t < 0:
-                            out += a
-                        else:
-                            far += _deposit_far(t, j, a, Z, ring, H, S, touched, j0, j1, L, M)
+                    far += _deposit_far(t, j, a, Z, ring, H, S, touched, j0, j1, L, M)
         else:
             for i in range(nx):
                 a = qb[i]
