@@ -201,10 +201,9 @@ def _choose(dm, dp, seed, step, idx, stream):
 
 @njit(**_OPTS)
 def _hop(x, rounding):
-    if x > HOP_CAP:
-        x = HOP_CAP
-    elif x < -HOP_CAP:
-        x = -HOP_CAP
+    # two independent clamps (not if/elif): the same values, and LLVM makes each one min/max
+    x = HOP_CAP if x > HOP_CAP else x
+    x = -HOP_CAP if x < -HOP_CAP else x
     if rounding == 0:
         return int(x)
     a = int(math.floor(abs(x) + 0.5))
