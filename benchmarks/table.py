@@ -21,8 +21,11 @@ def main(argv=None) -> int:
           f"{', '.join(f'{x:.1f}' for x in d['info'].get('loadavg_end', []))})")
     print()
     for t, b in d["bandwidth_GBps"].items():
+        rounds = b.get("roofline_bw_samples")
+        extra = (f" (best of {len(rounds)} measurements spread over the run: "
+                 f"{', '.join(f'{x:.1f}' for x in rounds)} GB/s)") if rounds else ""
         print(f"- bandwidth, {t} thread(s): copy {b['copy']:.1f}, triad {b['triad']:.1f}, in-place update "
-              f"{b['update']:.1f} GB/s; roofline {b['roofline_bw'] * 1e9 / bpc / 1e6:.0f} M cell-updates/s at {bpc} B")
+              f"{b['update']:.1f} GB/s; roofline {b['roofline_bw'] * 1e9 / bpc / 1e6:.0f} M cell-updates/s at {bpc} B{extra}")
     print()
     print("| grid | rules | implementation | threads | M cell-updates/s | x NumPy | B/cell-update | roofline | held B/cell |")
     print("|---|---|---|---|---|---|---|---|---|")
@@ -32,8 +35,16 @@ def main(argv=None) -> int:
         roof = f"{r['roofline_fraction']:.0%}" if r.get("roofline_fraction") else ""
         held = f"{r['held_bytes_per_cell']:.1f}" if r.get("held_bytes_per_cell") else ""
         b = str(bpc) if r["impl"] == "compiled" else ""
-        print(f"| {r['size']} | {r['rules']} | {r['impl']} | {r.get('threads', 1)} | {r['rate'] / 1e6:.2f} | {x} | {b} | {roof} | {held} |")
+        mark = " *" if r.get("rate_samples") else ""
+        print(f"| {r['size']} | {r['rules']} | {r['impl']} | {r.get('threads', 1)} | {r['rate'] / 1e6:.2f}{mark} | {x} | {b} | {roof} | {held} |")
     print()
+    marked = [r for r in d["rows"] if r.get("rate_samples")]
+    if marked:
+        print("\\* best of the table's own timing and the later rounds of the same rows, spread over the "
+              "run (M cell-updates/s):")
+        for r in marked:
+            print(f"- {r['size']} {r['threads']} thread(s): {', '.join(f'{x / 1e6:.0f}' for x in r['rate_samples'])}")
+        print()
     if d.get("paper_case"):
         p = d["paper_case"]
         print(f"- paper's largest case, {p['size']} (ny x nx), {p['steps']} steps, {p['threads']} threads: {p['seconds']:.2f} s")
