@@ -10,8 +10,9 @@ Structure (see ``docs/performance.md``): all ``nsteps`` run inside one compiled 
 (synchronous update) is
 
 1. *inlet* (serial, one row): the inlet ghost row emits from the heights at the start of the step.
-2. *bands* (parallel): the rows are cut into one band per thread. Each band walks its rows in
-   order. For a row it computes, branch-free and vectorised into small row buffers, the signed
+2. *bands* (parallel): the rows are cut into bands (two per thread on tall grids). Each band walks its rows in
+   order. For a row it computes, in strips of ``STRIP`` cells, branch-free and vectorised into small
+   row buffers (one short loop per quantity: :func:`_slopes`, :func:`_memory`, :func:`_move`), the signed
    slopes (ties are fixed up afterwards, rarely), the new velocity memory (written in place: a
    cell reads only its own previous value), the amount ``q`` it emits and its hop ``(kx, ky)``.
    Then it scatters the row: a hop that stays in the band, within ``L`` rows, lands on an open
