@@ -93,10 +93,15 @@ def _emit_atomic_add(context, builder, signature, args, ordering):
     return builder.atomic_rmw("add", ptr, v, ordering)
 
 
+def _is_int64_vector(ty) -> bool:
+    """Typing check of the atomic intrinsics: they take 1-D int64 arrays only."""
+    return isinstance(ty, types.Array) and ty.ndim == 1 and ty.dtype == types.int64
+
+
 @intrinsic
 def _atomic_add(typingctx, arr, idx, val):
     """``arr[idx] += val`` as one atomic integer add (1-D int64 array, no bounds check)."""
-    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.int64):
+    if not _is_int64_vector(arr):
         return None
     sig = types.void(arr, idx, val)
 
@@ -110,7 +115,7 @@ def _atomic_add(typingctx, arr, idx, val):
 @intrinsic
 def _fetch_add(typingctx, arr, idx, val):
     """Atomically ``old = arr[idx]; arr[idx] += val``; returns ``old`` (sequentially consistent)."""
-    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.int64):
+    if not _is_int64_vector(arr):
         return None
     sig = types.int64(arr, idx, val)
 
@@ -123,7 +128,7 @@ def _fetch_add(typingctx, arr, idx, val):
 @intrinsic
 def _load_acquire(typingctx, arr, idx):
     """``arr[idx]`` as an atomic load with acquire ordering (for spin waits)."""
-    if not (isinstance(arr, types.Array) and arr.ndim == 1 and arr.dtype == types.int64):
+    if not _is_int64_vector(arr):
         return None
     sig = types.int64(arr, idx)
 
