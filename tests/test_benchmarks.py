@@ -58,3 +58,44 @@ def test_table_renders_a_run_and_marks_the_re_measured_rows(tmp_path, capsys):
 def test_the_committed_results_render():
     """``benchmarks/results.json`` is the run the docs quote; it must stay readable by table.py."""
     assert table.main([str(BENCH / "results.json")]) == 0
+
+
+def test_scaling_runs_its_three_configurations_and_reports_the_ratios(capsys):
+    """A tiny grid, one round: the processes start, report their rates, and the summary follows."""
+    import scaling
+
+    assert scaling.main(["--size", "64", "--rounds", "1", "--reps", "1", "--cells", "1e5"]) == 0
+    out = capsys.readouterr().out
+    assert "# best: one core" in out and "kernel / independent" in out
+
+
+def test_count_loop_finds_vector_loops_and_counts_their_instructions():
+    sys.path.insert(0, str(BENCH / "experiments"))
+    import count_loop
+
+    asm = (
+        "f:\n\tmovq\t%rdi, %rax\n"
+        ".LBB0_3:\n\tvmovupd\t(%rax), %ymm0\n\tvaddpd\t%ymm0, %ymm1, %ymm1\n\taddq\t$4, %rcx\n"
+        "\t.p2align\t4\n\tjne\t.LBB0_3\n"
+        ".LBB0_5:\n\taddq\t$1, %rcx\n\tjne\t.LBB0_5\n"  # a scalar loop: not counted
+        "\tjmp\t.LBB0_9\n.LBB0_9:\n\tretq\n"  # a forward jump: not a loop
+    )
+    assert count_loop.vector_loops(asm) == [(".LBB0_3", 4)]
+
+
+def _has_avx2() -> bool:
+    import llvmlite.binding as llvm
+
+    return "+avx2" in llvm.get_host_cpu_features().flatten().split(",")
+
+
+@pytest.mark.skipif(not _has_avx2(), reason="the count looks for ymm/zmm registers (AVX2 and up)")
+def test_count_loop_counts_the_kernels_own_loops():
+    """The three strip loops of the kernel must compile to vector loops (a signed index, say,
+    leaves them scalar and 2.5 times slower, with the same results)."""
+    sys.path.insert(0, str(BENCH / "experiments"))
+    import count_loop
+
+    loops = count_loop.numba_loops()
+    assert set(loops) == {"move", "memory", "slopes"}
+    assert all(loops[name] for name in loops)  # each one vectorised
