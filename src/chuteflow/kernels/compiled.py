@@ -55,7 +55,12 @@ from chuteflow.kernels.params import (
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
 )
 
-_OPTS = dict(cache=True, nogil=True, error_model="numpy")
+#: the two entry points (called from Python: their array arguments come from the interpreter)
+_ENTRY_OPTS = dict(cache=True, nogil=True, error_model="numpy")
+#: everything they call: no NRT reference counting. None of these functions allocates, and with
+#: NRT on, Numba increfs and decrefs every array argument of a call it cannot prune (one atomic
+#: add each): the full rule of one cell took 100 ns for that, against 23 without
+_OPTS = dict(_ENTRY_OPTS, _nrt=False)
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
@@ -514,7 +519,56 @@ def _ghost_x(Zc, i, kind):
         return Zc[nx - 1] if i == 0 else Zc[0]
     if kind == STRESS_FREE:
         return Zc[1] if i == 0 else Zc[nx - 2]
-    return Zc[i]  # no_flux: the cell's own height, zero gradient
+    return Zc[i]  # no_flux and the walls: the cell's own height, zero gradient
+
+
+@njit(**_OPTS)
+def _wall_edge(i, kind, Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, sxb, syb, ox, oy, s2, key,
+               base, fp, ip, j, rlo, rhi, M, pshift):
+    """Redo edge cell ``i`` of a wall edge (``kind``: wall_friction or no_slip) after the vector
+    loops treated it as a no-flux edge (the same ghost height, so the same slopes): Eq. (4) with
+    the wall's rule from the cell's previous memory ``(ox, oy)``, then Eqs. (2)-(3) as in
+    :func:`_move`, replacing what that loop stored for the cell. The same arithmetic as the
+    full rule (:func:`_cell`) step for step, so the results are the same bit for bit."""
+    nx = Zc.shape[0]
+    alpha, beta, keep, delta = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA]
+    gx = ((sxb[i] ^ s2) - s2) * INV_SCALE
+    gy = syb[i] * INV_SCALE + fp[F_BODY]
+    if delta > 0.0:
+        nx_, ny_ = _noise_signed(_mix(key ^ (np.uint64(base + i) * _EIGHT + _U2)))
+        gx = gx + delta * nx_
+        gy = gy + delta * ny_
+    wallf = fp[F_WALLF]
+    if kind == WALL_FRICTION and wallf > 0.0:
+        a = abs(gy) - wallf
+        if a < 0.0:
+            a = 0.0
+        gy = a if gy >= 0.0 else -a
+    wx = gx + keep * ox
+    wy = gy + keep * oy
+    if kind == NO_SLIP:
+        wy = 0.0 if ip[I_NO_SLIP_RULE] == NO_SLIP_ZERO else gy
+    rounding = ip[I_ROUNDING]
+    kx = _hop(beta * wx, rounding)
+    ky = _hop(beta * wy, rounding)
+    mat = Zc[i] - Bc[i]
+    a = alpha * (abs(wx) + abs(wy)) * SCALE
+    amt = mat if a >= mat else int(a)
+    move = ((kx != 0) | (ky != 0)) & (amt > 0)
+    if not move:
+        amt, kx, ky = 0, 0, 0
+        if ip[I_STALL_RESET] != 0:
+            wx, wy = 0.0, 0.0
+    vxr[i] = wx
+    vyr[i] = wy
+    own[i] += qb[i] - amt  # the vector loop took off its own amount for this cell
+    qb[i] = amt
+    kxb[i] = kx
+    kyb[i] = ky
+    ty = j + ky
+    tx = i + kx
+    ok = (rlo <= ty) & (ty < rhi) & (0 <= tx) & (tx < nx)
+    tgt[i] = (((ty & M) << pshift) + tx) if ok else -1
 
 
 @njit(**_OPTS)
@@ -609,11 +663,14 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, own, qb, kxb, k
     Bc, vxr, vyr = B[j], vx[j], vy[j]
     # solid neighbours seen at their empty surface need no mask: Z holds it already
     mask = masked and ip[I_SOLID_NEIGHBOUR] == SOLID_SEEN_OWN
-    # edge cells of periodic, stress-free and no-flux edges go through the vector loops too
-    # (their x-slope from the ghost height); walls and obstacles take the full rule below
+    # the edge cells go through the vector loops too (their x-slope from the ghost height; a
+    # wall's is its own height, as at a no-flux edge), and a wall edge cell is redone after them
+    # with the wall's rule (_wall_edge); near obstacles they take the full rule below
     left, right = ip[I_LEFT], ip[I_RIGHT]
-    edges = (not masked and (left == PERIODIC or left == STRESS_FREE or left == NO_FLUX)
-             and (right == PERIODIC or right == STRESS_FREE or right == NO_FLUX))
+    edges = not masked
+    wall_l = edges and (left == WALL_FRICTION or left == NO_SLIP)
+    wall_r = edges and (right == WALL_FRICTION or right == NO_SLIP)
+    ox0, oy0, ox1, oy1 = vxr[0], vyr[0], vxr[nx - 1], vyr[nx - 1]  # before the loops overwrite them
     if edges:
         _edge_slopes(Zu, Zc, Zd, sxb, syb, s1, 0, _ghost_x(Zc, 0, left), key, base)
         _edge_slopes(Zu, Zc, Zd, sxb, syb, s1, nx - 1, _ghost_x(Zc, nx - 1, right), key, base)
@@ -637,7 +694,12 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, own, qb, kxb, k
         else:
             ties = _slopes(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, -1, slo, shi, False)
         if ties > 0:
-            _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, slo, shi, key, base, mask)
+            # ``mask`` as a constant here too: with a variable one LLVM leaves the call out of
+            # line, and every cell then pays for it (50 ns against 1.2-1.8 ns per cell)
+            if mask:
+                _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, slo, shi, key, base, True)
+            else:
+                _settle_ties(Zu, Zc, Zd, Su, Sc, Sd, sxb, syb, s1, slo, shi, key, base, False)
         if delta > 0.0:
             if s2 == 0:
                 _memory(vxr, vyr, sxb, syb, 0, lo, hi, key, base, keep, delta, body, True)
@@ -659,6 +721,12 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, own, qb, kxb, k
         else:
             _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 1, True, j,
                   rlo, rhi, M, pshift)
+    if wall_l:
+        _wall_edge(0, left, Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, sxb, syb, ox0, oy0, s2, key,
+                   base, fp, ip, j, rlo, rhi, M, pshift)
+    if wall_r:
+        _wall_edge(nx - 1, right, Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, sxb, syb, ox1, oy1, s2,
+                   key, base, fp, ip, j, rlo, rhi, M, pshift)
     if solid_here:
         for i in range(1, nx - 1):
             if Sc[i]:
@@ -932,7 +1000,7 @@ def _worker(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum,
             _fetch_add(ctl, _C_STEP, 1)
 
 
-@njit(parallel=True, **_OPTS)
+@njit(parallel=True, **_ENTRY_OPTS)
 def _run_parallel(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum, ring, H,
                   S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats,
                   nworkers, ctl, outb, farb):
@@ -945,7 +1013,7 @@ def _run_parallel(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, sol
                 touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, ctl, outb, farb)
 
 
-@njit(**_OPTS)
+@njit(**_ENTRY_OPTS)
 def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solidcum, ring, H,
                 S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats):
     nb = bands.shape[0] - 1
