@@ -810,7 +810,7 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
 
     ``solidcum[r]`` counts the rows before r holding a solid cell."""
     ny, nx = Z.shape
-    M = ring.shape[0] - 1
+    M = ring.shape[0] - 2  # W - 1: the ring's last row is padding (see advance)
     ringf = ring.reshape(-1)
     pshift = 0  # ring rows are 2**pshift >= nx long: a ring index is a shift, not a multiply
     while (1 << pshift) < ring.shape[1]:
@@ -1053,13 +1053,18 @@ def _bands(ny: int, nb: int, L: int) -> np.ndarray:
     return np.linspace(0, ny, nb + 1).round().astype(np.int64)
 
 
+#: elements of padding after each band's row buffer (64 bytes: one cache line)
+_PAD = 8
+
+
 def held_bytes(ny: int, nx: int, nbands: int, window: int = _WINDOWS[0]) -> int:
     """Bytes the kernel allocates for a call beyond the state: per band a ring of W delta rows,
-    2L + 2 halo rows and 6 row buffers; per row a count; the inlet's two rows. The spill array
-    (8 B per cell) is virtual memory: only pages where spilled deposits land become resident."""
+    2L + 2 halo rows and 6 row buffers (each with its padding row or line); per row a count; the
+    inlet's two rows. The spill array (8 B per cell) is virtual memory: only pages where spilled
+    deposits land become resident."""
     W = 1 << (2 * window).bit_length()
     P = 1 << (nx - 1).bit_length()  # ring rows are padded to a power of two
-    per_band = (W * P + (2 * window + 2 + 6) * nx) * 8
+    per_band = ((W + 1) * P + (2 * window + 3) * nx + 6 * (nx + _PAD)) * 8
     return nbands * per_band + 8 * (ny + 1) + 2 * nx * 8
 
 
@@ -1092,16 +1097,18 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     nb = band_edges.shape[0] - 1
     solidcum = np.zeros(ny + 1, dtype=np.int64)
     np.cumsum(solid.any(axis=1), out=solidcum[1:])
-    ring = np.zeros((nb, W, 1 << (nx - 1).bit_length()), dtype=np.int64)
-    H = np.zeros((nb, 2 * L + 2, nx), dtype=np.int64)
+    # each band's buffers end in a row or a line that nobody writes: two threads on neighbouring
+    # bands then never write the same cache line (that false sharing cost 6-8% at 4096x4096)
+    ring = np.zeros((nb, W + 1, 1 << (nx - 1).bit_length()), dtype=np.int64)
+    H = np.zeros((nb, 2 * L + 3, nx), dtype=np.int64)
     S = np.zeros(ny * nx, dtype=np.int64)  # calloc: pages become resident only where touched
     touched = np.zeros(ny, dtype=np.uint8)
-    qb = np.zeros((nb, nx), dtype=np.int64)
-    kxb = np.zeros((nb, nx), dtype=np.int64)
-    kyb = np.zeros((nb, nx), dtype=np.int64)
-    sxb = np.zeros((nb, nx), dtype=np.int64)
-    syb = np.zeros((nb, nx), dtype=np.int64)
-    tgt = np.zeros((nb, nx), dtype=np.int64)
+    qb = np.zeros((nb, nx + _PAD), dtype=np.int64)
+    kxb = np.zeros((nb, nx + _PAD), dtype=np.int64)
+    kyb = np.zeros((nb, nx + _PAD), dtype=np.int64)
+    sxb = np.zeros((nb, nx + _PAD), dtype=np.int64)
+    syb = np.zeros((nb, nx + _PAD), dtype=np.int64)
+    tgt = np.zeros((nb, nx + _PAD), dtype=np.int64)
     qin = np.zeros(nx, dtype=np.int64)
     tin = np.full(nx, -1, dtype=np.int64)
     dq = np.zeros(shape if want else (1, 1), dtype=np.int64)
