@@ -2,6 +2,7 @@
 
     python benchmarks/ab_kernel.py --rev HEAD~1                      # 1024x1024, visc_noise, 1 thread
     python benchmarks/ab_kernel.py --rev 18b0210 --size 4096 --threads 2 --reps 3
+    python benchmarks/ab_kernel.py --rev 779cc67 --scenario fig6 --warmup 1500   # a preset, flow developed
 
 On a shared machine absolute rates drift by tens of percent from minute to minute; timing the
 two kernels alternately in one process, on identical states, and taking the best of several
@@ -28,6 +29,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_step import RULES, config  # noqa: E402
 
+from chuteflow.config import load_config  # noqa: E402
 from chuteflow.kernels import compiled as current  # noqa: E402
 from chuteflow.model import Model  # noqa: E402
 
@@ -52,29 +54,34 @@ def main(argv=None) -> int:
     ap.add_argument("--size", type=int, default=1024)
     ap.add_argument("--rules", default="visc_noise", choices=sorted(RULES))
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--scenario", help="a preset scenario (its own grid and rules) instead of --size/--rules")
+    ap.add_argument("--warmup", type=int, default=2, help="steps each kernel runs before the timings")
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--reps", type=int, default=8)
     a = ap.parse_args(argv)
+    cfg = load_config(a.scenario) if a.scenario else config(a.size, a.rules)
     numba.set_num_threads(a.threads)
     with tempfile.TemporaryDirectory() as tmp:
         other = load_revision(a.rev, Path(tmp))
         runs = {}
         for name, kernel in (("A " + a.rev, other), ("B working tree", current)):
-            m = Model(config(a.size, a.rules))
+            m = Model(cfg)
             s = m.state
             fp, ip = m._packed
-            kernel.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, 2, fp, ip)
+            kernel.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, a.warmup, fp, ip)
             runs[name] = (kernel, s, fp, ip, [float("inf")])
         for rep in range(a.reps):
             for kernel, s, fp, ip, best in runs.values():
                 t = time.perf_counter()
                 kernel.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory,
-                               2 + a.steps * rep, a.steps, fp, ip)
+                               a.warmup + a.steps * rep, a.steps, fp, ip)
                 best[0] = min(best[0], time.perf_counter() - t)
     (na, ra), (nb, rb) = runs.items()
-    cells = a.size * a.size * a.steps
+    ny, nx = ra[1].height.shape
+    cells = ny * nx * a.steps
     same = np.array_equal(ra[1].height, rb[1].height) and np.array_equal(ra[1].vx, rb[1].vx)
-    print(f"{a.size}x{a.size} {a.rules}, {a.threads} thread(s), best of {a.reps} x {a.steps} steps")
+    what = f"{a.scenario} (ny x nx = {ny}x{nx})" if a.scenario else f"{a.size}x{a.size} {a.rules}"
+    print(f"{what}, {a.threads} thread(s), after {a.warmup} steps, best of {a.reps} x {a.steps} steps")
     print(f"  {na}: {cells / ra[4][0] / 1e6:.1f} M cell-updates/s")
     print(f"  {nb}: {cells / rb[4][0] / 1e6:.1f} M cell-updates/s")
     print(f"  B / A = {ra[4][0] / rb[4][0]:.3f}; results {'identical' if same else 'DIFFERENT'}")

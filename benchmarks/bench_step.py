@@ -35,6 +35,9 @@ from chuteflow.kernels.numpy_step import numpy_advance
 from chuteflow.kernels.reference import reference_step
 from chuteflow.model import Model
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from table import shortfall  # noqa: E402
+
 # state traffic of one cell-update, as stored: height read + written (16), base read (8),
 # solid read (1), velocity memory vx, vy read + written (32). Row buffers stay in cache.
 BYTES_PER_CELL = 57
@@ -307,7 +310,7 @@ def check_targets(rows, bw) -> list:
 
     def verdict(name, value, goal, unit=""):
         ok = value >= goal
-        msg = "MET" if ok else f"MISSED by {(1 - value / goal):.0%}"
+        msg = "MET" if ok else f"MISSED by {shortfall(value, goal)}"
         out.append({"target": name, "value": value, "goal": goal, "met": ok})
         print(f"# target {name}: {value:.3g}{unit} vs {goal:.3g}{unit}  {msg}")
 

@@ -10,6 +10,12 @@ import sys
 from pathlib import Path
 
 
+def shortfall(value: float, goal: float) -> str:
+    """How far ``value`` falls short of ``goal``, as a percentage (one decimal under 1%)."""
+    miss = 1 - value / goal
+    return f"{miss:.1%}" if miss < 0.01 else f"{miss:.0%}"
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     path = Path(argv[0]) if argv else Path(__file__).with_name("results.json")
@@ -53,7 +59,7 @@ def main(argv=None) -> int:
         print(f"- start-up with a warm cache: fresh process to the end of its first step "
               f"{s['second']['import_to_first_step_s']:.2f} s (first run after a change: {s['first']['import_to_first_step_s']:.2f} s)")
     for t in d.get("targets", []):
-        verdict = "met" if t["met"] else f"missed by {1 - t['value'] / t['goal']:.0%}"
+        verdict = "met" if t["met"] else f"missed by {shortfall(t['value'], t['goal'])}"
         print(f"- target {t['target']}: {t['value']:.3g} (goal {t['goal']:.3g}): {verdict}")
     return 0
 

@@ -42,6 +42,7 @@ import math
 import numpy as np
 from numba import njit, prange, types
 from numba.core import cgutils
+from numba.core.options import DefaultOptions
 from numba.extending import intrinsic
 
 from chuteflow.boundaries import (
@@ -59,8 +60,9 @@ from chuteflow.kernels.params import (
 _ENTRY_OPTS = dict(cache=True, nogil=True, error_model="numpy")
 #: everything they call: no NRT reference counting. None of these functions allocates, and with
 #: NRT on, Numba increfs and decrefs every array argument of a call it cannot prune (one atomic
-#: add each): the full rule of one cell took 100 ns for that, against 23 without
-_OPTS = dict(_ENTRY_OPTS, _nrt=False)
+#: add each): the full rule of one cell took 100 ns for that, against 23 without. ``_nrt`` is a
+#: developer option of Numba's; without it the kernel runs with NRT, slower, with the same results
+_OPTS = dict(_ENTRY_OPTS, **({"_nrt": False} if hasattr(DefaultOptions, "_nrt") else {}))
 
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
 _M2 = np.uint64(0x94D049BB133111EB)
