@@ -210,3 +210,31 @@ def test_threads_identical_above_parallel_threshold(name):
     assert compiled.last_layout["bands"] > 1 or numba.config.NUMBA_NUM_THREADS == 1
     assert two.equals(one) and _same_diag(d1, d2)
     assert one.budget().error == 0
+
+
+def test_the_full_rule_of_a_cell_does_no_reference_counting():
+    """The kernel's inner functions are compiled without NRT (``_nrt=False``): with it, Numba
+    increfs and decrefs every array argument of ``_cell`` on each call (14 atomic adds, 80% of
+    its time) and of every row view. A structural check, not a timing: the compiled ``_cell``
+    must contain no NRT reference-count calls."""
+    import re
+
+    from numba import njit
+
+    from chuteflow.kernels import compiled
+
+    if "_nrt" not in compiled._OPTS:
+        pytest.skip("this Numba has no _nrt option: the kernel runs with NRT")
+
+    @njit(cache=False)
+    def one_cell(Z, B, solid, vx, vy, fp, ip):
+        return compiled._cell(1, 1, Z, B, solid, vx, vy, 0, fp, ip)
+
+    m = Model(load_config("chute", overrides=["grid.nx=8", "grid.ny=8"]))
+    s = m.state
+    fp, ip = m._packed
+    one_cell(s.height, s.base, s.solid, s.vx, s.vy, fp, ip)
+    ir = next(iter(one_cell.inspect_llvm().values()))
+    bodies = re.findall(r"define [^\n]*compiled5_cell[^\n]*\{(.*?)\n\}", ir, flags=re.S)
+    assert bodies, "the compiled _cell was not found in the IR"
+    assert all("NRT_incref" not in b and "NRT_decref" not in b for b in bodies)
