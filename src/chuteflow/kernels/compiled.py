@@ -1100,7 +1100,7 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     solidcum = np.zeros(ny + 1, dtype=np.int64)
     np.cumsum(solid.any(axis=1), out=solidcum[1:])
     # each band's buffers end in a row or a line that nobody writes: two threads on neighbouring
-    # bands then never write the same cache line (that false sharing cost 6-8% at 4096x4096)
+    # bands then never write the same cache line (+6% at 1024x1024 on two threads)
     ring = np.zeros((nb, W + 1, 1 << (nx - 1).bit_length()), dtype=np.int64)
     H = np.zeros((nb, 2 * L + 3, nx), dtype=np.int64)
     S = np.zeros(ny * nx, dtype=np.int64)  # calloc: pages become resident only where touched
