@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
@@ -30,27 +29,11 @@ HERE = Path(__file__).resolve().parent
 
 def _one(size: int, rules: str, threads: int, reps: int, cells: float) -> float:
     """Rate of this process (M cell-updates/s): ``reps`` timings, the best."""
-    import numba
-
     sys.path.insert(0, str(HERE))
-    from bench_step import config
+    from bench_step import bench_compiled, config
 
-    from chuteflow.kernels import compiled
-    from chuteflow.model import Model
-
-    numba.set_num_threads(threads)
-    m = Model(config(size, rules))
-    s = m.state
-    fp, ip = m._packed
-    compiled.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, 2, fp, ip)
     steps = max(2, int(cells // (size * size)))
-    best = float("inf")
-    for r in range(reps):
-        t = time.perf_counter()
-        compiled.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 2 + r * steps,
-                         steps, fp, ip)
-        best = min(best, time.perf_counter() - t)
-    return size * size * steps / best / 1e6
+    return bench_compiled(config(size, rules), threads, steps, reps)["rate"] / 1e6
 
 
 def _spawn(a, threads: int) -> subprocess.Popen:

@@ -324,6 +324,30 @@ def _seen(Z, B, solid, jn, i_n, zc, bc, mode):
 
 
 @njit(**_OPTS)
+def _friction(gy, wallf):
+    """The wall-friction rule of a wall cell: the streamwise slope ``gy`` reduced by ``wallf``
+    in magnitude, never past zero."""
+    a = abs(gy) - wallf
+    if a < 0.0:
+        a = 0.0
+    return a if gy >= 0.0 else -a
+
+
+@njit(**_OPTS)
+def _transfer(wx, wy, mat, alpha, beta, rounding):
+    """Eqs. (2)-(3) for one cell with velocity memory ``(wx, wy)`` and ``mat`` units of material:
+    ``(amount, kx, ky)``, all zero when the cell moves nothing."""
+    kx = _hop(beta * wx, rounding)
+    ky = _hop(beta * wy, rounding)
+    if (kx != 0 or ky != 0) and mat > 0:
+        a = alpha * (abs(wx) + abs(wy)) * SCALE
+        amount = mat if a >= mat else int(a)
+        if amount > 0:
+            return amount, kx, ky
+    return 0, 0, 0
+
+
+@njit(**_OPTS)
 def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     """One cell by the full rule (edges, walls, obstacles): updates vx, vy; returns (q, kx, ky)."""
     ny, nx = Z.shape
@@ -402,34 +426,20 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
         gy = gy + delta * (2.0 * uy - 1.0)
     fric = (i == 0 and left == WALL_FRICTION) or (i == nx - 1 and right == WALL_FRICTION)
     if fric and wallf > 0.0:
-        a = abs(gy) - wallf
-        if a < 0.0:
-            a = 0.0
-        gy = a if gy >= 0.0 else -a
+        gy = _friction(gy, wallf)
     # --- viscosity (Eq. 4)
     wx = gx + keep * vx[j, i]
     wy = gy + keep * vy[j, i]
     if (i == 0 and left == NO_SLIP) or (i == nx - 1 and right == NO_SLIP):
         wy = 0.0 if ip[I_NO_SLIP_RULE] == NO_SLIP_ZERO else gy
     # --- transfer (Eqs. 2-3)
-    kx = _hop(beta * wx, rounding)
-    ky = _hop(beta * wy, rounding)
-    mat = zc - B[j, i]
-    amount = 0
-    if (kx != 0 or ky != 0) and mat > 0:
-        a = alpha * (abs(wx) + abs(wy)) * SCALE
-        if a >= mat:
-            amount = mat
-        else:
-            amount = int(a)
+    amount, kx, ky = _transfer(wx, wy, zc - B[j, i], alpha, beta, rounding)
     if amount == 0 and stall_reset != 0:
         wx = 0.0
         wy = 0.0
     vx[j, i] = wx
     vy[j, i] = wy
-    if amount > 0:
-        return amount, kx, ky
-    return 0, 0, 0
+    return amount, kx, ky
 
 
 @njit(**_OPTS)
@@ -529,9 +539,9 @@ def _wall_edge(i, kind, Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, sxb, syb, ox, 
                base, fp, ip, j, rlo, rhi, M, pshift):
     """Redo edge cell ``i`` of a wall edge (``kind``: wall_friction or no_slip) after the vector
     loops treated it as a no-flux edge (the same ghost height, so the same slopes): Eq. (4) with
-    the wall's rule from the cell's previous memory ``(ox, oy)``, then Eqs. (2)-(3) as in
-    :func:`_move`, replacing what that loop stored for the cell. The same arithmetic as the
-    full rule (:func:`_cell`) step for step, so the results are the same bit for bit."""
+    the wall's rule from the cell's previous memory ``(ox, oy)``, then Eqs. (2)-(3)
+    (:func:`_transfer`), replacing what the loops stored for the cell. The same arithmetic as
+    the full rule (:func:`_cell`) step for step, so the results are the same bit for bit."""
     nx = Zc.shape[0]
     alpha, beta, keep, delta = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA]
     gx = ((sxb[i] ^ s2) - s2) * INV_SCALE
@@ -542,25 +552,14 @@ def _wall_edge(i, kind, Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, sxb, syb, ox, 
         gy = gy + delta * ny_
     wallf = fp[F_WALLF]
     if kind == WALL_FRICTION and wallf > 0.0:
-        a = abs(gy) - wallf
-        if a < 0.0:
-            a = 0.0
-        gy = a if gy >= 0.0 else -a
+        gy = _friction(gy, wallf)
     wx = gx + keep * ox
     wy = gy + keep * oy
     if kind == NO_SLIP:
         wy = 0.0 if ip[I_NO_SLIP_RULE] == NO_SLIP_ZERO else gy
-    rounding = ip[I_ROUNDING]
-    kx = _hop(beta * wx, rounding)
-    ky = _hop(beta * wy, rounding)
-    mat = Zc[i] - Bc[i]
-    a = alpha * (abs(wx) + abs(wy)) * SCALE
-    amt = mat if a >= mat else int(a)
-    move = ((kx != 0) | (ky != 0)) & (amt > 0)
-    if not move:
-        amt, kx, ky = 0, 0, 0
-        if ip[I_STALL_RESET] != 0:
-            wx, wy = 0.0, 0.0
+    amt, kx, ky = _transfer(wx, wy, Zc[i] - Bc[i], alpha, beta, ip[I_ROUNDING])
+    if amt == 0 and ip[I_STALL_RESET] != 0:
+        wx, wy = 0.0, 0.0
     vxr[i] = wx
     vyr[i] = wy
     own[i] += qb[i] - amt  # the vector loop took off its own amount for this cell
