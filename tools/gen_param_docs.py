@@ -82,6 +82,17 @@ def generate() -> str:
             lines.append(f"| `{section}.{name}` | {_type(field)} | {_fmt(field.default)} | {_bounds(field)} | "
                          f"{units or '—'} | {desc} |")
         lines.append("")
+    from chuteflow.config.parameters import EventConfig
+
+    lines += ["## `[[events]]`", "", inspect.cleandoc(EventConfig.__doc__ or ""), "",
+              "| key | type | default | allowed | units | description |", "|---|---|---|---|---|---|"]
+    for name, field in EventConfig.model_fields.items():
+        units = (field.json_schema_extra or {}).get("units", "")
+        desc = (field.description or "").replace("|", "\\|")
+        kind = _type(field).replace("|", "\\|")
+        lines.append(f"| `events.{name}` | {kind} | {_fmt(field.default)} | {_bounds(field)} | "
+                     f"{units or '—'} | {desc} |")
+    lines.append("")
     from chuteflow.rules import rules_table
 
     lines += ["## Rules", "",

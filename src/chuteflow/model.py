@@ -59,18 +59,61 @@ class Model:
 
             config = resolve_incline(config)
         self.config = config
+        #: the configuration the step uses now: ``config`` with the events applied so far
+        self.live_config = config.model_copy(update={"events": []}) if config.events else config
+        self._next_event = 0
         if kernel not in KERNELS:
             raise ConfigError(f"kernel = '{kernel}' is not allowed: expected one of {', '.join(KERNELS)}")
         self.kernel = kernel
         self.params = StepParams.from_config(self.config)
+        fresh = state is None
         self.state = state if state is not None else build_state(self.config)
         if self.state.shape != (self.config.grid.ny, self.config.grid.nx):
             raise StateError(f"state shape {self.state.shape} does not match the grid (ny, nx) = ({self.config.grid.ny}, {self.config.grid.nx})")
         self._packed = self.params.packed()
+        # a given state (a checkpoint) already holds the edits of the events up to its step
+        self._apply_due_events(edit_state=fresh)
+
+    def apply_event(self, event) -> int:
+        """Apply one :class:`~chuteflow.config.parameters.EventConfig` now (the playground's
+        live changes); returns the volume it removed (fixed-point units). A bad value raises a
+        one-line ConfigError and changes nothing."""
+        from chuteflow.events import apply_event
+
+        live, removed = apply_event(self.live_config, self.state, event)
+        self._set_live(live)
+        return removed
+
+    def _set_live(self, live) -> None:
+        if live is not self.live_config:
+            self.live_config = live
+            self.params = StepParams.from_config(live)
+            self._packed = self.params.packed()
+
+    def _apply_due_events(self, *, edit_state: bool = True) -> None:
+        events = self.config.events
+        if self._next_event >= len(events) or events[self._next_event].step > self.state.step:
+            return
+        from chuteflow.events import apply_event
+
+        live = self.live_config
+        while self._next_event < len(events) and events[self._next_event].step <= self.state.step:
+            live, _ = apply_event(live, self.state if edit_state else None, events[self._next_event])
+            self._next_event += 1
+        self._set_live(live)
 
     def step(self, n: int = 1, *, diagnostics: dict | None = None) -> None:
-        """Advance ``n`` steps in place. ``diagnostics``, if a dict, receives the last step's
-        ``moved`` (fixed-point amount emitted per cell), ``hop_x`` and ``hop_y``."""
+        """Advance ``n`` steps in place, applying the configuration's events at their steps.
+        ``diagnostics``, if a dict, receives the last step's ``moved`` (fixed-point amount
+        emitted per cell), ``hop_x`` and ``hop_y``."""
+        events, stop = self.config.events, self.state.step + max(n, 0)
+        while self.state.step < stop:
+            nxt = events[self._next_event].step if self._next_event < len(events) else stop
+            chunk = min(stop, nxt) - self.state.step
+            self._advance(chunk, diagnostics=diagnostics if self.state.step + chunk == stop else None)
+            self._apply_due_events()
+
+    def _advance(self, n: int, *, diagnostics: dict | None = None) -> None:
         if n <= 0:
             return
         s = self.state

@@ -25,7 +25,7 @@ def _format_validation(exc: ValidationError, data: Mapping[str, Any]) -> str:
         if section in SECTIONS:
             allowed = ", ".join(SECTIONS[section].model_fields)
             return f"unknown key '{key}'; allowed keys in [{section}]: {allowed}"
-        allowed = ", ".join([*SECTIONS, *sorted(_TOP_LEVEL)])
+        allowed = ", ".join([*SECTIONS, *sorted(_TOP_LEVEL), "events"])
         return f"unknown key '{key}'; allowed top-level keys and sections: {allowed}"
     value = err.get("input")
     msg = err["msg"]
@@ -60,9 +60,14 @@ def _bounds(loc):
 def config_from_dict(data: Mapping[str, Any]) -> Config:
     """Validate a nested mapping (as read from TOML) into a :class:`Config`."""
     try:
-        return Config.model_validate(dict(data))
+        config = Config.model_validate(dict(data))
     except ValidationError as exc:
         raise ConfigError(_format_validation(exc, data)) from None
+    if config.events:
+        from chuteflow.events import check_events  # events build on configurations
+
+        check_events(config)
+    return config
 
 
 def read_toml(path: str | Path) -> dict:
@@ -155,6 +160,10 @@ def config_to_toml(config: Config) -> str:
         lines.append(f"[{section}]")
         for k, v in d[section].items():
             lines.append(f"{k} = {_toml_value(v)}")
+    defaults = {"parameter": "", "value": None, "obstacle": "none", "cells": []}  # left out when unset
+    for ev in d.get("events", []):
+        lines += ["", "[[events]]"]
+        lines += [f"{k} = {_toml_value(v)}" for k, v in ev.items() if k == "step" or v != defaults[k]]
     return "\n".join(lines) + "\n"
 
 

@@ -194,6 +194,41 @@ class RunConfig(_Section):
         return self
 
 
+class EditKind(str, Enum):
+    none = "none"
+    draw = "draw"
+    erase = "erase"
+
+
+#: sections whose parameters an event may change while a run goes on (the others describe step 0)
+EVENT_SECTIONS = ("rules", "boundary")
+
+
+class EventConfig(_Section):
+    """One change made to a running simulation: a parameter set to a value, or obstacle cells
+    drawn or erased, when the run reaches ``step``. ``chuteflow serve`` writes the changes made in
+    the page as ``[[events]]``; every run applies them at their steps (docs/playground.md)."""
+
+    step: int = _p(0, "step at which the change applies: as soon as the run has made this many steps", "steps", ge=0, le=10**9)
+    parameter: str = _p("", "'section.key' of the [rules] or [boundary] parameter set to value ('' for an obstacle edit)", "")
+    value: bool | int | float | str | None = _p(None, "new value of the parameter (validated as in the configuration)", "")
+    obstacle: EditKind = _p(EditKind.none, "'draw' (cells become solid; their material is removed) or 'erase' (cells become open and empty)", "")
+    cells: list[tuple[int, int]] = _p([], "the (y, x) cells an obstacle edit draws or erases", "cells")
+
+    @model_validator(mode="after")
+    def _check_kind(self):
+        if bool(self.parameter) == (self.obstacle is not EditKind.none):
+            raise ValueError(f"event at step {self.step}: give either parameter (with value) or obstacle (with cells)")
+        if self.parameter:
+            section, _, name = self.parameter.partition(".")
+            if section not in EVENT_SECTIONS:
+                raise ValueError(f"event at step {self.step}: parameter '{self.parameter}' cannot change during a run "
+                                 f"(only [{'] and ['.join(EVENT_SECTIONS)}] parameters can)")
+            if self.value is None:
+                raise ValueError(f"event at step {self.step}: parameter '{self.parameter}' needs a value")
+        return self
+
+
 class Config(_Section):
     """A whole chuteflow configuration."""
 
@@ -205,6 +240,7 @@ class Config(_Section):
     run: RunConfig = RunConfig()
     name: str = Field("custom", description="name of the configuration or scenario")
     description: str = Field("", description="free text describing the configuration")
+    events: list[EventConfig] = Field([], description="changes applied during the run, in step order ([[events]] tables)")
 
     def to_dict(self) -> dict:
         return self.model_dump(mode="json")
