@@ -119,6 +119,7 @@ def config_validate(config: str = typer.Argument(..., help="TOML file or scenari
 
 # verbs implemented in their own modules register themselves on ``app`` when imported
 from chuteflow.cli import analyze, plot, reproduce, resume, sweep  # noqa: E402,F401
+from chuteflow.cli import serve  # noqa: E402,F401
 
 
 def _click_module():

@@ -34,6 +34,8 @@ VARIABLES = {
     "flux_y": ("streamwise mass flux of the step before the snapshot: moved * hop_y", "h.u. cell/step"),
     "hop_x": ("cross-stream hop length of the cell in the step before the snapshot", "cell/step"),
     "hop_y": ("streamwise hop length of the cell in the step before the snapshot", "cell/step"),
+    "solid_now": ("solid cell at this snapshot (a run with [[events]] edits obstacles; solid is step 0's)", "1"),
+    "base_now": ("fixed base B at this snapshot (a run with [[events]] may re-tilt it; base is step 0's)", "h.u."),
     "volume": ("material volume in the domain", "h.u. cell2"),
     "inflow": ("cumulative volume that entered through inlets", "h.u. cell2"),
     "outflow": ("cumulative volume that left through outlets", "h.u. cell2"),
@@ -102,6 +104,9 @@ def snapshot_dataset(model, diagnostics: dict | None, *, velocity: bool = False,
         data["flux_y"] = (("time", "y", "x"), (moved * hy)[None], _attrs("flux_y"))
         data["hop_x"] = (("time", "y", "x"), np.asarray(hx, dtype=np.int32)[None], _attrs("hop_x"))
         data["hop_y"] = (("time", "y", "x"), np.asarray(hy, dtype=np.int32)[None], _attrs("hop_y"))
+    if config.events:  # the events may edit the obstacles and the base during the run
+        data["solid_now"] = (("time", "y", "x"), s.solid[None].astype(np.int8), _attrs("solid_now"))
+        data["base_now"] = (("time", "y", "x"), (s.base * INV_SCALE)[None], _attrs("base_now"))
     coords = {
         "time": ("time", np.array([s.step], dtype=np.int64), {"long_name": "step", "units": "step", "axis": "T"}),
     }

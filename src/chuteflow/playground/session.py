@@ -1,0 +1,241 @@
+"""One browser tab's run: a :class:`~chuteflow.model.Model`, the log of every change made to it
+while the page is open, and what the page shows (frames, the budget, the time series).
+
+The log is the run's ``[[events]]``: :meth:`Session.download_config` writes the start
+configuration with the log as events and ``run.steps`` = the current step, so ``chuteflow run``
+on it reproduces the field on screen bit for bit (the events are applied by the same
+:meth:`Model.apply_event <chuteflow.model.Model.apply_event>` code in both places).
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+import tomllib
+from collections import deque
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+from pydantic import ValidationError
+
+from chuteflow.boundaries import Y_TOP_KINDS
+from chuteflow.config import Config, config_from_dict, config_to_toml
+from chuteflow.config.loading import parse_value
+from chuteflow.config.parameters import EditKind, EventConfig
+from chuteflow.errors import ChuteflowError, ConfigError
+from chuteflow.events import changed_config, without_events
+from chuteflow.kernels.fixedpoint import INV_SCALE
+from chuteflow.model import Model
+from chuteflow.playground.controls import PATH_KEYS, applies
+from chuteflow.playground.render import depth_field, render
+
+
+@dataclass(frozen=True)
+class Limits:
+    """What the server lets a page ask for."""
+
+    max_grid: int = 512          #: largest nx and ny
+    max_upload: int = 64 * 1024  #: largest uploaded TOML, bytes
+    max_paint: int = 20000       #: most cells in one obstacle edit
+
+
+def _one_line(exc: Exception) -> str:
+    return "chuteflow: error: " + " ".join(str(exc).split())
+
+
+class Session:
+    """A run driven from one page. Every method that changes the run returns ``None`` or raises
+    :class:`ChuteflowError` with a one-line message, leaving the run as it was."""
+
+    def __init__(self, config: Config, *, limits: Limits = Limits(), trusted: bool = True):
+        self.limits = limits
+        self.running = False
+        self.steps_per_frame = 4
+        self.view = "relief"
+        self._last_inflow = "inflow_depth"
+        self.reset(config, trusted=trusted)
+
+    # --- the run -------------------------------------------------------------------------
+    def reset(self, config: Config | None = None, *, trusted: bool = False) -> None:
+        """Restart from step 0 (with ``config``, else the current live parameters); clears the log."""
+        cfg = config if config is not None else self.model.live_config
+        self._check(cfg, trusted=trusted)
+        self.model = Model(cfg)
+        self.log: list[EventConfig] = []
+        self.removed = 0
+        self.series: deque = deque(maxlen=2000)
+        d = depth_field(self.model.state)
+        self.scale = float(max(np.percentile(d[~self.model.state.solid], 99.5) * 1.5, 1e-6))
+        self._diag: dict = {}
+        self._rate = (time.perf_counter(), self.model.state.step, 0.0)
+        self.dirty = True
+        self._sample()
+
+    def _check(self, cfg: Config, *, trusted: bool) -> None:
+        g = cfg.grid
+        if max(g.nx, g.ny) > self.limits.max_grid:
+            raise ConfigError(f"grid {g.ny}x{g.nx} is larger than this server allows "
+                              f"(nx, ny <= {self.limits.max_grid}; chuteflow serve --max-grid)")
+        if not trusted:
+            for key in PATH_KEYS:
+                section, name = key.split(".")
+                if getattr(getattr(cfg, section), name):
+                    raise ConfigError(f"{key}: the playground reads no file named by the page")
+
+    def advance(self, n: int | None = None) -> None:
+        n = self.steps_per_frame if n is None else n
+        if n <= 0:
+            return
+        self._diag = {}
+        self.model.step(n, diagnostics=self._diag)
+        self.dirty = True
+        self._sample()
+
+    def _sample(self) -> None:
+        """One point of the time series: the volume-weighted mean speed (cells/step: the volume
+        moved times its hop length, over the volume) and the mean depth of the open cells."""
+        s = self.model.state
+        vol = int((s.height - s.base).sum(dtype=np.int64))  # solid cells hold none
+        n_open = max(int(s.solid.size - np.count_nonzero(s.solid)), 1)
+        speed = 0.0
+        if self._diag and vol > 0:
+            hop = np.hypot(self._diag["hop_x"], self._diag["hop_y"])
+            speed = float(np.dot(self._diag["moved"].ravel().astype(np.float64), hop.ravel())) / vol
+        self.series.append((s.step, speed, vol * INV_SCALE / n_open))
+
+    # --- changes from the page ------------------------------------------------------------
+    def set(self, key: str, value) -> None:
+        """Set one parameter; ``value`` a string is read as ``--set`` reads it."""
+        if isinstance(value, str):
+            value = parse_value(value)
+        if key in PATH_KEYS:
+            raise ConfigError(f"{key}: the playground reads no file named by the page")
+        when = applies(key)
+        if when == "live":
+            try:
+                ev = EventConfig(step=self.model.state.step, parameter=key, value=value)
+            except ValidationError:
+                raise ConfigError(f"{key} = {value!r}: expected a single number, boolean or word") from None
+            self.model.apply_event(ev)
+            self.log.append(ev)
+        elif when == "reset":
+            self.reset(changed_config(self.model.live_config, key, value))
+        else:  # recorded in the configuration only: a fresh model with the same state
+            cfg = changed_config(self.model.config, key, value)
+            self.model.config = cfg.model_copy(update={"events": self.model.config.events})
+        self.dirty = True
+
+    def toggle_inflow(self) -> None:
+        top = self.model.live_config.boundary.top
+        if top in Y_TOP_KINDS:
+            self._last_inflow = top.value
+            self.set("boundary.top", "no_flux")
+        else:
+            self.set("boundary.top", self._last_inflow)
+
+    def paint(self, mode: str, cells) -> None:
+        """Draw or erase obstacle cells (a list of [y, x])."""
+        if mode not in ("draw", "erase"):
+            raise ConfigError(f"paint mode '{mode}' is not allowed: expected draw or erase")
+        ny, nx = self.model.state.shape
+        try:
+            pts = [(int(y), int(x)) for y, x in cells]
+        except (TypeError, ValueError):
+            raise ConfigError("paint cells must be a list of [y, x] integer pairs") from None
+        if len(pts) > self.limits.max_paint:
+            raise ConfigError(f"one obstacle edit may touch at most {self.limits.max_paint} cells")
+        pts = [(y, x) for y, x in pts if 0 <= y < ny and 0 <= x < nx]
+        if not pts:
+            return
+        ev = EventConfig(step=self.model.state.step, obstacle=mode, cells=pts)
+        self.removed += self.model.apply_event(ev)
+        last = self.log[-1] if self.log else None
+        if last is not None and last.step == ev.step and last.obstacle is EditKind(mode):
+            self.log[-1] = last.model_copy(update={"cells": [*last.cells, *ev.cells]})
+        else:
+            self.log.append(ev)
+        self.dirty = True
+
+    def load_toml(self, text: str) -> None:
+        """A configuration uploaded by the page: TOML text only, size-limited, no file paths."""
+        if len(text.encode("utf-8")) > self.limits.max_upload:
+            raise ConfigError(f"uploaded configuration is larger than {self.limits.max_upload} bytes")
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"uploaded configuration is not valid TOML: {exc}") from None
+        self.reset(config_from_dict(data))
+
+    # --- what the page shows and downloads --------------------------------------------------
+    def frame(self) -> bytes:
+        """A binary frame: uint32 ny, nx (little-endian), then ny * nx RGBA bytes."""
+        img = render(self.model.state, scale=self.scale, mode=self.view)  # RGBA words
+        ny, nx = self.model.state.shape
+        self.dirty = False
+        return np.array([ny, nx], dtype="<u4").tobytes() + img.tobytes()
+
+    def status(self) -> dict:
+        s = self.model.state
+        b = s.budget()
+        now = time.perf_counter()
+        t0, step0, rate = self._rate
+        if now - t0 >= 0.5:
+            rate = (s.step - step0) / (now - t0) if self.running else 0.0
+            self._rate = (now, s.step, rate)
+        step, speed, depth = self.series[-1]
+        return {
+            "type": "status", "step": s.step, "steps_per_s": rate, "running": self.running,
+            "budget": {"volume": b.volume * INV_SCALE, "inflow": b.inflow * INV_SCALE,
+                       "outflow": b.outflow * INV_SCALE, "initial": b.initial * INV_SCALE,
+                       "removed": self.removed * INV_SCALE, "error_units": b.error},
+            "sample": [step, speed, depth], "events": len(self.log), "scale": self.scale,
+            "name": self.model.config.name, "shape": list(s.shape),
+            "inflow_on": self.model.live_config.boundary.top in Y_TOP_KINDS,
+        }
+
+    def values(self) -> dict:
+        """The current value of every parameter (the live configuration)."""
+        d = without_events(self.model.live_config).to_dict()
+        rec = self.model.config.run.model_dump(mode="json")
+        d["run"] = {**rec, "seed": self.model.live_config.run.seed}
+        return {"type": "values", "values": {f"{sec}.{k}": v for sec, vals in d.items() if isinstance(vals, dict)
+                                             for k, v in vals.items()}}
+
+    def download_config(self) -> Config:
+        """The start configuration, the changes so far as events, run.steps = the current step."""
+        step = self.model.state.step
+        start = self.model.config
+        applied = [e for e in start.events if e.step <= step]
+        events = sorted([*applied, *self.log], key=lambda e: e.step)  # stable: the upload's first
+        return start.model_copy(update={"events": events, "run": start.run.model_copy(update={"steps": step})})
+
+    def download_toml(self) -> str:
+        cfg = self.download_config()
+        head = (f"# chuteflow playground: '{cfg.name}' at step {cfg.run.steps}, {len(cfg.events)} change(s).\n"
+                f"# Reproduce the field on screen: chuteflow run THIS_FILE --out final.nc\n")
+        return head + config_to_toml(cfg)
+
+    def snapshot_netcdf(self) -> bytes:
+        """The current state as a one-snapshot NetCDF file (the layout of ``chuteflow run``)."""
+        from chuteflow.io.dataset import snapshot_dataset
+
+        proxy = SimpleNamespace(state=self.model.state, config=self.download_config())
+        ds = snapshot_dataset(proxy, None, velocity=True)
+        fd, tmp = tempfile.mkstemp(suffix=".nc", prefix="chuteflow-playground-")
+        os.close(fd)
+        try:
+            ds.to_netcdf(tmp, engine="netcdf4")
+            with open(tmp, "rb") as f:
+                return f.read()
+        finally:
+            os.unlink(tmp)
+
+
+def error_message(exc: Exception) -> str:
+    """The one line the CLI prints for the same error."""
+    return _one_line(exc) if isinstance(exc, ChuteflowError) else f"chuteflow: internal error: {exc.__class__.__name__}: {exc}"
+
+
+__all__ = ["Session", "Limits", "error_message"]
