@@ -105,7 +105,11 @@ def apply_event(config: Config, state: State | None, event: EventConfig) -> tupl
     if new.rules.phi > 0:
         from chuteflow.inclination import resolve_incline
 
-        new = resolve_incline(new)
+        try:
+            new = resolve_incline(new)
+        except RuntimeError as exc:  # the stall protocol finds no stall for these rules
+            raise ConfigError(f"rules.phi = {new.rules.phi} cannot be resolved after {event.parameter} = "
+                              f"{event.value!r}: {exc}") from None
     if state is not None and new.rules.base_slope != config.rules.base_slope:
         retilt(state, new.rules.base_slope)
     return new, 0

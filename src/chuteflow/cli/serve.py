@@ -17,6 +17,7 @@ def serve(
     max_grid: int = typer.Option(512, "--max-grid", help="largest nx and ny a page may ask for"),
     max_upload: int = typer.Option(64 * 1024, "--max-upload", help="largest uploaded TOML, bytes"),
     max_tabs: int = typer.Option(8, "--max-tabs", help="most tabs (each its own run) at once"),
+    threads: int = typer.Option(1, "--threads", help="compute threads of the step (0: all; results do not depend on it)"),
     sets: Optional[List[str]] = SetOpt,
 ):
     """Start the live playground: watch a run, change its rules while it runs, draw obstacles,
@@ -27,11 +28,11 @@ def serve(
     from chuteflow.errors import ChuteflowError
     from chuteflow.playground import Limits, serve as run_server
 
-    for name, v in (("--max-grid", max_grid), ("--max-upload", max_upload), ("--max-tabs", max_tabs)):
+    for name, v in (("--max-grid", max_grid), ("--max-upload", max_upload), ("--max-tabs", max_tabs), ("--threads", threads + 1)):
         if v < 1:
-            raise ChuteflowError(f"{name} = {v}: must be >= 1")
+            raise ChuteflowError(f"{name} = {v if name != '--threads' else threads}: must be >= {1 if name != '--threads' else 0}")
     if not 0 <= port <= 65535:
         raise ChuteflowError(f"--port = {port}: must be 0 .. 65535")
     cfg = resolve_config(config, sets)
-    run_server(cfg, host=host, port=port, limits=Limits(max_grid=max_grid, max_upload=max_upload),
+    run_server(cfg, host=host, port=port, limits=Limits(max_grid=max_grid, max_upload=max_upload, threads=threads),
                max_sessions=max_tabs, announce=lambda line: typer.echo(line))

@@ -4,7 +4,7 @@ configuration whose ``[[events]]`` replay the session bit for bit. See docs/play
 
 from chuteflow.playground.session import Limits, Session
 
-__all__ = ["Session", "Limits", "create_app", "serve"]
+__all__ = ["Session", "Limits", "create_app", "make_server", "serve"]
 
 
 def create_app(*args, **kwargs):
@@ -13,9 +13,10 @@ def create_app(*args, **kwargs):
     return _create(*args, **kwargs)
 
 
-def serve(config, *, host: str = "127.0.0.1", port: int = 8000, limits: Limits = Limits(),
-          max_sessions: int = 8, announce=print) -> None:
-    """Serve the playground for ``config`` until interrupted; ``announce`` gets the address."""
+def make_server(config, *, host: str = "127.0.0.1", port: int = 8000, limits: Limits = Limits(),
+                max_sessions: int = 8):
+    """A ready uvicorn server on a bound socket: ``(server, socket, url)``; ``port`` 0 takes any
+    free port. ``server.run(sockets=[socket])`` serves; ``server.should_exit = True`` stops it."""
     import socket
 
     import uvicorn
@@ -23,16 +24,22 @@ def serve(config, *, host: str = "127.0.0.1", port: int = 8000, limits: Limits =
     from chuteflow.errors import ChuteflowError
 
     Session(config, limits=limits)  # refuse a configuration the server could not run, before binding
-    family = socket.AF_INET6 if ":" in host else socket.AF_INET
-    sock = socket.socket(family, socket.SOCK_STREAM)
+    sock = socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET, socket.SOCK_STREAM)
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         sock.bind((host, port))
     except OSError as exc:
+        sock.close()
         raise ChuteflowError(f"cannot listen on {host}:{port}: {exc.strerror}") from None
-    bound = sock.getsockname()[1]
     app = create_app(config, limits=limits, max_sessions=max_sessions)
-    cfg = uvicorn.Config(app, log_level="warning", ws_max_size=limits.max_upload * 2 + 65536)
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws_max_size=limits.max_upload * 2 + 65536))
     shown = f"[{host}]" if ":" in host else host
-    announce(f"chuteflow playground: http://{shown}:{bound}/  ('{config.name}', {config.grid.ny}x{config.grid.nx}; Ctrl-C to stop)")
-    uvicorn.Server(cfg).run(sockets=[sock])
+    return server, sock, f"http://{shown}:{sock.getsockname()[1]}/"
+
+
+def serve(config, *, host: str = "127.0.0.1", port: int = 8000, limits: Limits = Limits(),
+          max_sessions: int = 8, announce=print) -> None:
+    """Serve the playground for ``config`` until interrupted; ``announce`` gets the address."""
+    server, sock, url = make_server(config, host=host, port=port, limits=limits, max_sessions=max_sessions)
+    announce(f"chuteflow playground: {url}  ('{config.name}', {config.grid.ny}x{config.grid.nx}; Ctrl-C to stop)")
+    server.run(sockets=[sock])

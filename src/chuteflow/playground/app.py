@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+import logging
 import secrets
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import asynccontextmanager
@@ -24,6 +25,8 @@ from chuteflow.config import Config
 from chuteflow.errors import ChuteflowError
 from chuteflow.playground.controls import control_schema
 from chuteflow.playground.session import Limits, Session, error_message
+
+log = logging.getLogger("chuteflow.playground")
 
 #: frames per second the stream aims at while running (the view needs >= 20)
 TARGET_FPS = 30
@@ -175,6 +178,9 @@ def _command(session: Session, text: str) -> list[dict]:
     except (ChuteflowError, KeyError, TypeError, ValueError) as exc:
         if not isinstance(exc, ChuteflowError):
             exc = ChuteflowError(f"bad '{op}' command: {exc.__class__.__name__} {exc}")
+        return [{"type": "error", "message": error_message(exc)}, session.values()]
+    except Exception as exc:  # noqa: BLE001 - the run and the connection go on; the page is told
+        log.exception("playground command %r failed", op)
         return [{"type": "error", "message": error_message(exc)}, session.values()]
     session.dirty = True
     return [{"type": "ok", "op": op}, session.values()]

@@ -39,6 +39,10 @@ class Limits:
     max_grid: int = 512          #: largest nx and ny
     max_upload: int = 64 * 1024  #: largest uploaded TOML, bytes
     max_paint: int = 20000       #: most cells in one obstacle edit
+    #: compute threads of the step (0: all). One by default: a playground-sized grid gains
+    #: nothing from a second thread on a shared 2-core machine (docs/playground.md), and
+    #: every tab is stepped by the same worker. Results do not depend on it.
+    threads: int = 1
 
 
 def _one_line(exc: Exception) -> str:
@@ -62,7 +66,9 @@ class Session:
         """Restart from step 0 (with ``config``, else the current live parameters); clears the log."""
         cfg = config if config is not None else self.model.live_config
         self._check(cfg, trusted=trusted)
-        self.model = Model(cfg)
+        cfg = fixed_incline(cfg)
+        self._recorded_threads = cfg.run.threads  # what the download says; the server picks its own
+        self.model = Model(cfg.model_copy(update={"run": cfg.run.model_copy(update={"threads": self.limits.threads})}))
         self.log: list[EventConfig] = []
         self.removed = 0
         self.series: deque = deque(maxlen=2000)
@@ -199,8 +205,8 @@ class Session:
         """The current value of every parameter (the live configuration)."""
         d = without_events(self.model.live_config).to_dict()
         rec = self.model.config.run.model_dump(mode="json")
-        d["run"] = {**rec, "seed": self.model.live_config.run.seed}
-        return {"type": "values", "values": {f"{sec}.{k}": v for sec, vals in d.items() if isinstance(vals, dict)
+        d["run"] = {**rec, "seed": self.model.live_config.run.seed, "threads": self._recorded_threads}
+        return {"type": "values", "name": self.model.config.name, "values": {f"{sec}.{k}": v for sec, vals in d.items() if isinstance(vals, dict)
                                              for k, v in vals.items()}}
 
     def download_config(self) -> Config:
@@ -209,7 +215,8 @@ class Session:
         start = self.model.config
         applied = [e for e in start.events if e.step <= step]
         events = sorted([*applied, *self.log], key=lambda e: e.step)  # stable: the upload's first
-        return start.model_copy(update={"events": events, "run": start.run.model_copy(update={"steps": step})})
+        run = start.run.model_copy(update={"steps": step, "threads": self._recorded_threads})
+        return start.model_copy(update={"events": events, "run": run})
 
     def download_toml(self) -> str:
         cfg = self.download_config()
@@ -231,6 +238,19 @@ class Session:
                 return f.read()
         finally:
             os.unlink(tmp)
+
+
+def fixed_incline(config: Config) -> Config:
+    """``config`` with a positive ``rules.phi`` replaced by the tilt it resolves to (phi = 0 and
+    the measured base_slope or g0): in the playground a rule slider then changes that rule only,
+    instead of re-measuring the stall inclination and re-tilting the chute under the flow.
+    Setting ``rules.phi`` in the page re-tilts it (an event, as in any run)."""
+    if config.rules.phi <= 0:
+        return config
+    from chuteflow.inclination import resolve_incline
+
+    resolved = resolve_incline(config)
+    return resolved.model_copy(update={"rules": resolved.rules.model_copy(update={"phi": 0.0})})
 
 
 def error_message(exc: Exception) -> str:

@@ -93,7 +93,7 @@ function makeControl(c) {
 function applyValues(values) {
   pg.values = values;
   for (const row of document.querySelectorAll(".ctl")) {
-    if (row.dataset.key in values && document.activeElement?.closest(".ctl") !== row) row._set(values[row.dataset.key]);
+    if (row.dataset.key in values) row._set(values[row.dataset.key]);  // after an error: back to the value in use
   }
   $("seed").value = values["run.seed"];
 }
@@ -151,7 +151,8 @@ function drawPlot() {
   if (samples.length < 2) return;
   const t0 = samples[0][0], t1 = samples[samples.length - 1][0] || 1;
   const range = (k) => { let lo = Infinity, hi = -Infinity; for (const p of samples) { lo = Math.min(lo, p[k]); hi = Math.max(hi, p[k]); }
-    if (hi - lo < 1e-9) { hi += 0.5; lo -= 0.5; } const pad = 0.06 * (hi - lo); return [lo - pad, hi + pad]; };
+    if (hi - lo < 1e-9) { hi += 0.5; lo -= 0.5; } const pad = 0.06 * (hi - lo);
+    return [lo >= 0 ? Math.max(0, lo - pad) : lo - pad, hi + pad]; };
   const X = (t) => L + (W - L - R) * (t - t0) / Math.max(t1 - t0, 1);
   const series = [[1, "#b4542b", range(1), L - 4, "right"], [2, "#2a6f97", range(2), W - R + 4, "left"]];
   for (const [k, color, [lo, hi], ax, align] of series) {
@@ -229,7 +230,7 @@ async function start() {
       $("dl-config").href = `/api/${m.session}/config.toml`;
       $("dl-nc").href = `/api/${m.session}/snapshot.nc`;
     } else if (m.type === "status") showStatus(m);
-    else if (m.type === "values") { applyValues(m.values); $("preset").value = pg.values.__name ?? $("preset").value; }
+    else if (m.type === "values") { applyValues(m.values); $("preset").value = m.name; }
     else if (m.type === "error") showMessage(m.message);
     else if (m.type === "ok") showMessage("");
   };

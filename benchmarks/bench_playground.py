@@ -1,0 +1,129 @@
+"""Benchmark of the playground's live view: frames per second that reach a WebSocket client.
+
+    python benchmarks/bench_playground.py                  # fig4 chute at 256x256, 10 s
+    python benchmarks/bench_playground.py --size 512 --seconds 5 --steps-per-frame 1
+
+Starts ``chuteflow serve``'s server in this process (port 0), connects a WebSocket client (the
+``websockets`` library, as a browser's socket would), presses run and counts the frames (each a
+full RGBA image of the grid, with its status message) that arrive in ``--seconds`` after a
+warm-up. In the same run it times the two pieces of one frame alone, the step
+(``steps_per_frame`` steps, with the diagnostics the plot needs) and the rendering, which give
+the baseline: the frame rate the server could reach with no network, no event loop and no
+pacing. Target: >= 20 frames/s at 256x256 (the server paces itself at 30). Prints a table and
+writes ``playground_results.json`` beside itself (``--json`` elsewhere).
+
+Run by hand, never in CI: on a shared machine the absolute numbers move with the load; the
+ratio delivered / min(baseline, pacing) is what the server's own overhead (event loop, socket,
+status messages) costs.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import json
+import platform
+import threading
+import time
+from datetime import datetime, timezone
+from pathlib import Path
+
+import numpy as np
+
+from chuteflow.config import load_config
+from chuteflow.playground import Limits, Session, make_server
+from chuteflow.playground.app import TARGET_FPS
+
+TARGET = 20.0
+
+
+def _best(fn, reps: int) -> float:
+    times = []
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - t)
+    return float(np.median(times))
+
+
+def baseline(cfg, steps_per_frame: int, reps: int, threads: int) -> dict:
+    s = Session(cfg, limits=Limits(max_grid=max(cfg.grid.nx, cfg.grid.ny), threads=threads))
+    s.advance(20)  # compiled, buffers warm
+    step = _best(lambda: s.advance(steps_per_frame), reps)
+    frame = _best(s.frame, reps)
+    return {"step_ms": step * 1e3, "render_ms": frame * 1e3, "fps": 1.0 / (step + frame)}
+
+
+async def _client(url: str, seconds: float, warmup: float, steps_per_frame: int) -> dict:
+    import websockets
+
+    async with websockets.connect(url, max_size=None) as ws:
+        await ws.send(json.dumps({"op": "speed", "steps_per_frame": steps_per_frame}))
+        await ws.send(json.dumps({"op": "run"}))
+        t_end_warm = time.perf_counter() + warmup
+        while time.perf_counter() < t_end_warm:
+            await ws.recv()
+        frames, first, last = 0, None, None
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            m = await ws.recv()
+            if isinstance(m, bytes):
+                frames += 1
+            else:
+                d = json.loads(m)
+                if d["type"] == "status":
+                    first = first or d
+                    last = d
+        dt = time.perf_counter() - t0
+        return {"frames": frames, "seconds": dt, "fps": frames / dt,
+                "steps_per_s": (last["step"] - first["step"]) / dt, "budget_error": last["budget"]["error_units"],
+                "frame_bytes": int(np.prod(last["shape"])) * 4 + 8}
+
+
+def delivered(cfg, seconds: float, warmup: float, steps_per_frame: int, threads: int) -> dict:
+    srv, sock, url = make_server(cfg, port=0, limits=Limits(max_grid=max(cfg.grid.nx, cfg.grid.ny), threads=threads))
+    thread = threading.Thread(target=srv.run, kwargs={"sockets": [sock]}, daemon=True)
+    thread.start()
+    while not srv.started:
+        time.sleep(0.05)
+    try:
+        return asyncio.run(_client(url.replace("http", "ws") + "ws", seconds, warmup, steps_per_frame))
+    finally:
+        srv.should_exit = True
+        thread.join(timeout=10)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--scenario", default="fig4")
+    ap.add_argument("--size", type=int, default=256)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--warmup", type=float, default=2.0)
+    ap.add_argument("--steps-per-frame", type=int, default=4, help="the page's default is 4")
+    ap.add_argument("--reps", type=int, default=40)
+    ap.add_argument("--threads", type=int, default=1, help="the server's --threads (default 1)")
+    ap.add_argument("--json", type=Path, default=Path(__file__).with_name("playground_results.json"))
+    a = ap.parse_args(argv)
+    cfg = load_config(a.scenario, overrides=[f"grid.nx={a.size}", f"grid.ny={a.size}"])
+    base = baseline(cfg, a.steps_per_frame, a.reps, a.threads)
+    got = delivered(cfg, a.seconds, a.warmup, a.steps_per_frame, a.threads)
+    result = {
+        "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "machine": platform.node(),
+        "scenario": a.scenario, "grid": [a.size, a.size], "steps_per_frame": a.steps_per_frame, "threads": a.threads,
+        "pacing_fps": TARGET_FPS, "target_fps": TARGET, "baseline": base, "delivered": got,
+        "delivered_over_target": got["fps"] / TARGET,
+        "delivered_over_ceiling": got["fps"] / min(base["fps"], TARGET_FPS),
+    }
+    print(f"{a.scenario} {a.size}x{a.size}, {a.steps_per_frame} steps/frame, {a.threads} thread(s), server paced at {TARGET_FPS} frames/s")
+    print(f"  baseline (same run): step {base['step_ms']:.2f} ms + render {base['render_ms']:.2f} ms per frame "
+          f"-> {base['fps']:.1f} frames/s")
+    print(f"  delivered over WebSocket: {got['fps']:.1f} frames/s ({got['frames']} frames in {got['seconds']:.1f} s, "
+          f"{got['frame_bytes'] / 1e3:.0f} kB each), {got['steps_per_s']:.0f} steps/s, budget error {got['budget_error']}")
+    print(f"  delivered / target {TARGET:.0f}: {result['delivered_over_target']:.2f}   "
+          f"delivered / min(baseline, pacing): {result['delivered_over_ceiling']:.2f}")
+    a.json.write_text(json.dumps(result, indent=1) + "\n")
+    return 0 if got["fps"] >= TARGET else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
