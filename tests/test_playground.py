@@ -163,6 +163,10 @@ def test_reset_and_seed_restart_from_step_zero():
     assert s.model.live_config.rules.alpha == 0.05  # the restart keeps the live parameters
     s.set("grid.nx", "40")
     assert s.model.state.shape == (64, 40)
+    # the server steps with its own thread count; the download keeps the configuration's
+    assert s.model.config.run.threads == 1 and s.download_config().run.threads == 0
+    s.set("run.threads", "2")
+    assert s.model.config.run.threads == 1 and s.download_config().run.threads == 2
 
 
 def test_every_declared_parameter_has_a_control():

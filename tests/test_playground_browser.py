@@ -82,10 +82,14 @@ def test_page_runs_takes_changes_and_its_log_replays_bit_for_bit(page, server, t
     assert page.locator("#budget-err").inner_text() == "0"
     assert float(page.locator("#rate-val").inner_text()) > 0
     # a slider moved: the run takes the new value at once (echoed back, logged)
+    speed_before = page.evaluate("window.playground.status.sample[1]")
     slider = page.locator('.ctl[data-key="rules.alpha"] input[type=range]')
     slider.fill("0.08")
     page.wait_for_function("window.playground.values['rules.alpha'] === 0.08")
     page.wait_for_function("window.playground.status.events >= 1")
+    assert speed_before > 0
+    # twice the fraction moved per step: the plotted mean speed rises by more than half
+    page.wait_for_function(f"window.playground.status.sample[1] > {1.5 * speed_before}")
     # an obstacle drawn with the mouse, while running
     box = page.locator("#field").bounding_box()
     page.mouse.move(box["x"] + box["width"] * 0.25, box["y"] + box["height"] * 0.7)

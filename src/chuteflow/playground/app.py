@@ -126,8 +126,10 @@ async def _stream(socket: WebSocket, session: Session, on_worker) -> None:
                 await socket.send_bytes(frame)
                 await socket.send_text(json.dumps(session.status()))
             await asyncio.sleep(max(0.0, period - (loop.time() - t0)))
-    except (WebSocketDisconnect, RuntimeError, asyncio.CancelledError):
+    except asyncio.CancelledError:
         return
+    except Exception as exc:  # noqa: BLE001 - the tab went away mid-send (the kind depends on the server)
+        log.debug("stream of a tab ended: %r", exc)
 
 
 def _command(session: Session, text: str) -> list[dict]:

@@ -64,7 +64,7 @@ class Session:
     # --- the run -------------------------------------------------------------------------
     def reset(self, config: Config | None = None, *, trusted: bool = False) -> None:
         """Restart from step 0 (with ``config``, else the current live parameters); clears the log."""
-        cfg = config if config is not None else self.model.live_config
+        cfg = config if config is not None else self._live_start()
         self._check(cfg, trusted=trusted)
         cfg = fixed_incline(cfg)
         self._recorded_threads = cfg.run.threads  # what the download says; the server picks its own
@@ -78,6 +78,11 @@ class Session:
         self._rate = (time.perf_counter(), self.model.state.step, 0.0)
         self.dirty = True
         self._sample()
+
+    def _live_start(self) -> Config:
+        """The parameters in use now, as the configuration of a restart."""
+        live = self.model.live_config
+        return live.model_copy(update={"run": live.run.model_copy(update={"threads": self._recorded_threads})})
 
     def _check(self, cfg: Config, *, trusted: bool) -> None:
         g = cfg.grid
@@ -127,10 +132,12 @@ class Session:
             self.model.apply_event(ev)
             self.log.append(ev)
         elif when == "reset":
-            self.reset(changed_config(self.model.live_config, key, value))
-        else:  # recorded in the configuration only: a fresh model with the same state
+            self.reset(changed_config(self._live_start(), key, value))
+        else:  # recorded in the configuration only: the field does not depend on these keys
             cfg = changed_config(self.model.config, key, value)
-            self.model.config = cfg.model_copy(update={"events": self.model.config.events})
+            self._recorded_threads = cfg.run.threads
+            run = cfg.run.model_copy(update={"threads": self.limits.threads})
+            self.model.config = cfg.model_copy(update={"events": self.model.config.events, "run": run})
         self.dirty = True
 
     def toggle_inflow(self) -> None:
