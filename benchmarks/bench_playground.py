@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
 import platform
 import threading
 import time
@@ -105,16 +106,19 @@ def main(argv=None) -> int:
     ap.add_argument("--json", type=Path, default=Path(__file__).with_name("playground_results.json"))
     a = ap.parse_args(argv)
     cfg = load_config(a.scenario, overrides=[f"grid.nx={a.size}", f"grid.ny={a.size}"])
+    load_before = os.getloadavg()[0]
     base = baseline(cfg, a.steps_per_frame, a.reps, a.threads)
     got = delivered(cfg, a.seconds, a.warmup, a.steps_per_frame, a.threads)
     result = {
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "machine": platform.node(),
+        "cpus": os.cpu_count(), "load_average_1min": [load_before, os.getloadavg()[0]],
         "scenario": a.scenario, "grid": [a.size, a.size], "steps_per_frame": a.steps_per_frame, "threads": a.threads,
         "pacing_fps": TARGET_FPS, "target_fps": TARGET, "baseline": base, "delivered": got,
         "delivered_over_target": got["fps"] / TARGET,
         "delivered_over_ceiling": got["fps"] / min(base["fps"], TARGET_FPS),
     }
-    print(f"{a.scenario} {a.size}x{a.size}, {a.steps_per_frame} steps/frame, {a.threads} thread(s), server paced at {TARGET_FPS} frames/s")
+    print(f"{a.scenario} {a.size}x{a.size}, {a.steps_per_frame} steps/frame, {a.threads} thread(s), server paced at "
+          f"{TARGET_FPS} frames/s; {os.cpu_count()} CPUs, load average {load_before:.1f} -> {os.getloadavg()[0]:.1f}")
     print(f"  baseline (same run): step {base['step_ms']:.2f} ms + render {base['render_ms']:.2f} ms per frame "
           f"-> {base['fps']:.1f} frames/s")
     print(f"  delivered over WebSocket: {got['fps']:.1f} frames/s ({got['frames']} frames in {got['seconds']:.1f} s, "
