@@ -3,7 +3,7 @@
     python benchmarks/bench_playground.py                  # fig4 chute at 256x256, 10 s
     python benchmarks/bench_playground.py --size 512 --seconds 5 --steps-per-frame 1
 
-Starts ``chuteflow serve``'s server in this process (port 0), connects a WebSocket client (the
+Starts ``chuteflow serve`` in its own process (port 0), connects a WebSocket client (the
 ``websockets`` library, as a browser's socket would), presses run and counts the frames (each a
 full RGBA image of the grid, with its status message) that arrive in ``--seconds`` after a
 warm-up. In the same run it times the two pieces of one frame alone, the step
@@ -24,7 +24,8 @@ import asyncio
 import json
 import os
 import platform
-import threading
+import subprocess
+import sys
 import time
 from datetime import datetime, timezone
 from pathlib import Path
@@ -32,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from chuteflow.config import load_config
-from chuteflow.playground import Limits, Session, make_server
+from chuteflow.playground import Limits, Session
 from chuteflow.playground.app import TARGET_FPS
 
 TARGET = 20.0
@@ -81,17 +82,19 @@ async def _client(url: str, seconds: float, warmup: float, steps_per_frame: int)
                 "frame_bytes": int(np.prod(last["shape"])) * 4 + 8}
 
 
-def delivered(cfg, seconds: float, warmup: float, steps_per_frame: int, threads: int) -> dict:
-    srv, sock, url = make_server(cfg, port=0, limits=Limits(max_grid=max(cfg.grid.nx, cfg.grid.ny), threads=threads))
-    thread = threading.Thread(target=srv.run, kwargs={"sockets": [sock]}, daemon=True)
-    thread.start()
-    while not srv.started:
-        time.sleep(0.05)
+def delivered(a, seconds: float, warmup: float, steps_per_frame: int, threads: int) -> dict:
+    """Frames a client receives from ``chuteflow serve`` running as its own process, as for a
+    browser (the client here does not share the server's interpreter)."""
+    cmd = [sys.executable, "-m", "chuteflow", "serve", a.scenario, "--port", "0", "--threads", str(threads),
+           "--max-grid", str(a.size), "--set", f"grid.nx={a.size}", "--set", f"grid.ny={a.size}"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, text=True)
     try:
+        line = proc.stdout.readline()
+        url = line.split()[2]  # "chuteflow playground: http://127.0.0.1:PORT/  (...)"
         return asyncio.run(_client(url.replace("http", "ws") + "ws", seconds, warmup, steps_per_frame))
     finally:
-        srv.should_exit = True
-        thread.join(timeout=10)
+        proc.terminate()
+        proc.wait(timeout=20)
 
 
 def main(argv=None) -> int:
@@ -108,7 +111,7 @@ def main(argv=None) -> int:
     cfg = load_config(a.scenario, overrides=[f"grid.nx={a.size}", f"grid.ny={a.size}"])
     load_before = os.getloadavg()[0]
     base = baseline(cfg, a.steps_per_frame, a.reps, a.threads)
-    got = delivered(cfg, a.seconds, a.warmup, a.steps_per_frame, a.threads)
+    got = delivered(a, a.seconds, a.warmup, a.steps_per_frame, a.threads)
     result = {
         "date": datetime.now(timezone.utc).isoformat(timespec="seconds"), "machine": platform.node(),
         "cpus": os.cpu_count(), "load_average_1min": [load_before, os.getloadavg()[0]],

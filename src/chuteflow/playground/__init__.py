@@ -28,11 +28,14 @@ def make_server(config, *, host: str = "127.0.0.1", port: int = 8000, limits: Li
     sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
     try:
         sock.bind((host, port))
+        sock.listen(128)  # connections made once the address is printed wait for the server
     except OSError as exc:
         sock.close()
         raise ChuteflowError(f"cannot listen on {host}:{port}: {exc.strerror}") from None
     app = create_app(config, limits=limits, max_sessions=max_sessions)
-    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws_max_size=limits.max_upload * 2 + 65536))
+    # frames are raw RGBA: deflating 256 kB per frame cost more than sending it over the loopback
+    server = uvicorn.Server(uvicorn.Config(app, log_level="warning", ws_max_size=limits.max_upload * 2 + 65536,
+                                           ws_per_message_deflate=False))
     shown = f"[{host}]" if ":" in host else host
     return server, sock, f"http://{shown}:{sock.getsockname()[1]}/"
 

@@ -32,6 +32,11 @@ from chuteflow.playground.controls import PATH_KEYS, applies
 from chuteflow.playground.render import depth_field, render
 
 
+#: stepping time per frame, at most: with the rendering and sending it keeps the view at the
+#: server's 30 frames/s pacing, and above 20 on a loaded machine
+STEP_BUDGET_S = 0.020
+
+
 @dataclass(frozen=True)
 class Limits:
     """What the server lets a page ask for."""
@@ -75,6 +80,8 @@ class Session:
         d = depth_field(self.model.state)
         self.scale = float(max(np.percentile(d[~self.model.state.solid], 99.5) * 1.5, 1e-6))
         self._diag: dict = {}
+        self._t_step = 0.0  # recent seconds per step (the frame's step budget uses it)
+        self.last_chunk = 0
         self._rate = (time.perf_counter(), self.model.state.step, 0.0)
         self.dirty = True
         self._sample()
@@ -96,11 +103,20 @@ class Session:
                     raise ConfigError(f"{key}: the playground reads no file named by the page")
 
     def advance(self, n: int | None = None) -> None:
-        n = self.steps_per_frame if n is None else n
+        """Advance ``n`` steps, or one frame's worth: ``steps_per_frame``, fewer when those would
+        take longer than ``STEP_BUDGET_S`` on this machine now (the view keeps its frame rate
+        and the steps per second drop; the field does not depend on how the steps are grouped)."""
+        if n is None:
+            fit = int(STEP_BUDGET_S / self._t_step) if self._t_step > 0 else self.steps_per_frame
+            n = max(1, min(self.steps_per_frame, fit))
         if n <= 0:
             return
         self._diag = {}
+        t0 = time.perf_counter()
         self.model.step(n, diagnostics=self._diag)
+        per_step = (time.perf_counter() - t0) / n
+        self._t_step = per_step if self._t_step <= 0 else 0.7 * self._t_step + 0.3 * per_step
+        self.last_chunk = n
         self.dirty = True
         self._sample()
 
@@ -204,6 +220,7 @@ class Session:
                        "outflow": b.outflow * INV_SCALE, "initial": b.initial * INV_SCALE,
                        "removed": self.removed * INV_SCALE, "error_units": b.error},
             "sample": [step, speed, depth], "events": len(self.log), "scale": self.scale,
+            "steps_per_frame": self.last_chunk,
             "name": self.model.config.name, "shape": list(s.shape),
             "inflow_on": self.model.live_config.boundary.top in Y_TOP_KINDS,
         }
