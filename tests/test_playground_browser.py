@@ -152,4 +152,10 @@ def test_two_tabs_get_two_runs(page, server):
     other.click("#step")
     other.wait_for_function("window.playground.step === 1")
     assert page.evaluate("window.playground.step") == 0
+    # an uploaded TOML restarts that tab's run with it; the other tab is untouched
+    other.set_input_files("#upload", files=[{"name": "small.toml", "mimeType": "text/plain",
+                                             "buffer": b"[grid]\nnx = 40\nny = 30\n"}])
+    other.wait_for_function("window.playground.shape[0] === 30 && window.playground.shape[1] === 40")
+    assert other.evaluate("window.playground.step") == 0
+    assert page.evaluate("window.playground.shape") == [160, 160]
     other.close()
