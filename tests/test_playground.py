@@ -139,6 +139,23 @@ def test_uploads_are_toml_only_size_limited_and_name_no_files():
     assert s.model.state.shape == (30, 40) and s.model.state.step == 0
 
 
+def test_the_operators_file_is_read_and_no_other(tmp_path):
+    depth = np.full((30, 40), 5.0)
+    np.save(tmp_path / "depth.npy", depth)
+    cfg = load_config(None, overrides={"grid.nx": 40, "grid.ny": 30, "initial.kind": "file",
+                                       "initial.file": str(tmp_path / "depth.npy")})
+    s = Session(cfg)  # chuteflow serve CONFIG: the operator's path
+    s.advance(3)
+    s.reset()  # a restart from the page reads the same file again
+    assert s.model.state.step == 0 and np.allclose(s.model.state.depth(), 5.0)
+    np.save(tmp_path / "other.npy", depth)
+    with pytest.raises(ConfigError, match="reads no file named by the page"):
+        s.load_toml(f'[grid]\nnx = 40\nny = 30\n[initial]\nkind = "file"\nfile = "{tmp_path / "other.npy"}"\n')
+    untrusted = Session(load_config("fig4", overrides=SMALL), trusted=False)
+    with pytest.raises(ConfigError, match="reads no file named by the page"):
+        untrusted.reset(cfg)
+
+
 def test_a_downloaded_session_uploads_and_goes_on():
     s = small_session()
     play(s)

@@ -64,13 +64,15 @@ class Session:
         self.steps_per_frame = 4
         self.view = "relief"
         self._last_inflow = "inflow_depth"
-        self.reset(config, trusted=trusted)
+        # file paths of the operator's configuration (chuteflow serve CONFIG): the only ones a run may read
+        self._trusted_paths = {k: _path_value(config, k) for k in PATH_KEYS} if trusted else {}
+        self.reset(config)
 
     # --- the run -------------------------------------------------------------------------
-    def reset(self, config: Config | None = None, *, trusted: bool = False) -> None:
+    def reset(self, config: Config | None = None) -> None:
         """Restart from step 0 (with ``config``, else the current live parameters); clears the log."""
         cfg = config if config is not None else self._live_start()
-        self._check(cfg, trusted=trusted)
+        self._check(cfg)
         cfg = fixed_incline(cfg)
         self._recorded_threads = cfg.run.threads  # what the download says; the server picks its own
         self.model = Model(cfg.model_copy(update={"run": cfg.run.model_copy(update={"threads": self.limits.threads})}))
@@ -91,16 +93,15 @@ class Session:
         live = self.model.live_config
         return live.model_copy(update={"run": live.run.model_copy(update={"threads": self._recorded_threads})})
 
-    def _check(self, cfg: Config, *, trusted: bool) -> None:
+    def _check(self, cfg: Config) -> None:
         g = cfg.grid
         if max(g.nx, g.ny) > self.limits.max_grid:
             raise ConfigError(f"grid {g.ny}x{g.nx} is larger than this server allows "
                               f"(nx, ny <= {self.limits.max_grid}; chuteflow serve --max-grid)")
-        if not trusted:
-            for key in PATH_KEYS:
-                section, name = key.split(".")
-                if getattr(getattr(cfg, section), name):
-                    raise ConfigError(f"{key}: the playground reads no file named by the page")
+        for key in PATH_KEYS:
+            value = _path_value(cfg, key)
+            if value and value != self._trusted_paths.get(key):
+                raise ConfigError(f"{key}: the playground reads no file named by the page")
 
     def advance(self, n: int | None = None) -> None:
         """Advance ``n`` steps, or one frame's worth: ``steps_per_frame``, fewer when those would
@@ -262,6 +263,11 @@ class Session:
                 return f.read()
         finally:
             os.unlink(tmp)
+
+
+def _path_value(config: Config, key: str) -> str:
+    section, name = key.split(".")
+    return getattr(getattr(config, section), name)
 
 
 def fixed_incline(config: Config) -> Config:
