@@ -119,17 +119,26 @@ async def _stream(socket: WebSocket, session: Session, on_worker) -> None:
     try:
         while True:
             t0 = loop.time()
-            if session.running:
-                await on_worker(session.advance)
-            if session.dirty:
-                frame = await on_worker(session.frame)
-                await socket.send_bytes(frame)
-                await socket.send_text(json.dumps(session.status()))
+            if session.running or session.dirty:
+                # one hand-off to the worker per frame: on a busy machine each wake-up of a thread costs
+                out = await on_worker(_tick, session)
+                if out is not None:
+                    await socket.send_bytes(out[0])
+                    await socket.send_text(out[1])
             await asyncio.sleep(max(0.0, period - (loop.time() - t0)))
     except asyncio.CancelledError:
         return
     except Exception as exc:  # noqa: BLE001 - the tab went away mid-send (the kind depends on the server)
         log.debug("stream of a tab ended: %r", exc)
+
+
+def _tick(session: Session):
+    """One frame's work on the worker: step if running, then the frame and its status if changed."""
+    if session.running:
+        session.advance()
+    if not session.dirty:
+        return None
+    return session.frame(), json.dumps(session.status())
 
 
 def _command(session: Session, text: str) -> list[dict]:
