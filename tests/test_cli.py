@@ -161,7 +161,8 @@ def test_progress_bar_on_a_terminal_reports_rates(monkeypatch, tmp_path):
     import io
 
     from chuteflow import Simulation, load_config
-    from chuteflow.cli.running import Progress
+    from chuteflow.cli.running import run_rate
+    from chuteflow.progress import Progress, _live
     from chuteflow.simulation import IterationInterval
 
     class Tty(io.StringIO):
@@ -170,11 +171,11 @@ def test_progress_bar_on_a_terminal_reports_rates(monkeypatch, tmp_path):
 
     monkeypatch.setattr(sys, "stderr", Tty())
     sim = Simulation(load_config("periodic", overrides=["grid.nx=8", "grid.ny=8", "run.threads=1"]))
-    with Progress(20, 64, enabled=True) as bar:
-        assert bar.enabled
-        sim.add_callback("p", lambda s: bar.update(s, 0), IterationInterval(5))
+    with Progress("run", 20, unit="step", rate=run_rate(64)) as bar:
+        assert bar.tty
+        sim.add_callback("p", lambda s: bar.advance(done=s.clock.step), IterationInterval(5))
         sim.run(20)
-        rate = bar._bar.tasks[0].fields["rate"]
+        rate = _live["bar"].tasks[0].fields["info"]
     assert "steps/s" in rate and "cell-updates/s" in rate
-    with Progress(20, 64, enabled=False) as quiet:  # --quiet
+    with Progress("run", 20, enabled=False) as quiet:  # --quiet
         assert not quiet.enabled

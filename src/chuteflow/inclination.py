@@ -329,12 +329,18 @@ def measure_stall(config: Config | None = None, *, use_cache: bool = True, **pro
         hit = _lookup(key)
         if hit is not None:
             return hit
+    from chuteflow.progress import Progress, echo
+
     s_ref = s_reference(config)
-    log: list = []
-    s_lo, s_hi = _stopping(_Probe(config, p, fed=True), s_ref, p, log)
-    stopping = 0.5 * (s_lo + s_hi)
-    t_lo, t_hi = _starting(_Probe(config, p, fed=False), 0.5 * max(stopping, 0.05 * s_ref), s_ref, p, log)
-    starting = 0.5 * (t_lo + t_hi)
+    echo("measuring the stall inclination that rules.phi refers to (once for these rules, then cached)")
+    with Progress("phi calibration", None, unit="stage", lines=0) as bar:
+        log = _Log(bar)
+        s_lo, s_hi = _stopping(_Probe(config, p, fed=True), s_ref, p, log)
+        stopping = 0.5 * (s_lo + s_hi)
+        t_lo, t_hi = _starting(_Probe(config, p, fed=False), 0.5 * max(stopping, 0.05 * s_ref), s_ref, p, log)
+        starting = 0.5 * (t_lo + t_hi)
+    echo(f"phi calibration: stopping inclination {stopping:.5g}, starting {starting:.5g} "
+         f"({len(log)} stages, {bar.elapsed:.1f} s)")
     result = {
         "key": key, "incline": config.rules.incline.value, "used_by_phi": "stopping",
         "stopping": stopping, "stopping_bracket": [s_lo, s_hi],
@@ -347,6 +353,18 @@ def measure_stall(config: Config | None = None, *, use_cache: bool = True, **pro
         _MEMO[key] = result
         _write_cache(key, result)
     return result
+
+
+class _Log(list):
+    """The protocol's log of stages; each new stage moves the progress bar."""
+
+    def __init__(self, bar):
+        super().__init__()
+        self.bar = bar
+
+    def append(self, entry) -> None:
+        super().append(entry)
+        self.bar.advance(info=f"{entry[0]} at {entry[1]:.4g}")
 
 
 def _lookup(key: str) -> dict | None:

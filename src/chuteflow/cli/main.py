@@ -37,6 +37,10 @@ def _root(debug: bool = typer.Option(False, "--debug", help="show tracebacks for
           log_level: str = typer.Option("WARNING", "--log-level", help="DEBUG, INFO, WARNING or ERROR")):
     _STATE["debug"] = debug
     _STATE["quiet"] = quiet
+    from chuteflow import progress
+
+    progress.set_enabled(False if quiet else None)
+    progress.watch_kernel()
     import logging
 
     level = getattr(logging, log_level.upper(), None)

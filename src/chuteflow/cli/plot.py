@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 from typing import Optional
 
@@ -83,18 +82,11 @@ def animate(
     check_writable(out, ANIMATION_FORMATS, what="animation")
     from chuteflow.io import open_run
 
-    result = open_run(run)
-    bar = None
-    if not _STATE.get("quiet") and sys.stderr.isatty():
-        from rich.progress import Progress
+    from chuteflow.progress import Progress
 
-        bar = Progress(transient=True)
-    if bar is None:
-        _animate(result, out, kind=kind, fps=fps, stride=stride, dpi=dpi, detrend=detrend)
-    else:
-        with bar:
-            task = bar.add_task("frames", total=None)
-            _animate(result, out, kind=kind, fps=fps, stride=stride, dpi=dpi, detrend=detrend,
-                     progress=lambda done, total: bar.update(task, completed=done, total=total))
+    result = open_run(run)
+    with Progress("animate", None, unit="frame", lines=4) as bar:
+        _animate(result, out, kind=kind, fps=fps, stride=stride, dpi=dpi, detrend=detrend,
+                 progress=lambda done, total: bar.advance(done=done, total=total))
     if not _STATE.get("quiet"):
         typer.echo(f"wrote {out}")

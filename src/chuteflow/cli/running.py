@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import sys
 import time
 from pathlib import Path
 
@@ -10,6 +9,7 @@ import typer
 
 from chuteflow.io import CheckpointWriter, DatasetWriter
 from chuteflow.io.dataset import check_output_path
+from chuteflow.progress import Progress
 from chuteflow.simulation import AnyOf, IterationInterval, Simulation, SpecifiedSteps
 
 
@@ -17,35 +17,12 @@ def checkpoint_path(out: Path) -> Path:
     return out.with_name(out.name + ".ckpt.npz")
 
 
-class Progress:
-    """A rich progress bar with steps/s and cell-updates/s; silent when not on a terminal."""
-
-    def __init__(self, total: int, cells: int, *, enabled: bool):
-        self.total, self.cells, self.enabled = total, cells, enabled and sys.stderr.isatty()
-        self._bar = None
-
-    def __enter__(self):
-        if self.enabled:
-            from rich.progress import BarColumn, Progress as RichProgress, TextColumn, TimeRemainingColumn
-
-            self._bar = RichProgress(TextColumn("[bold]step {task.completed}/{task.total}"), BarColumn(),
-                                     TextColumn("{task.fields[rate]}"), TimeRemainingColumn(), transient=True)
-            self._bar.__enter__()
-            self._task = self._bar.add_task("run", total=self.total, rate="")
-            self._t0, self._done = time.perf_counter(), 0
-        return self
-
-    def update(self, sim, start: int) -> None:
-        if self._bar is None:
-            return
-        done = sim.clock.step - start
-        dt = max(time.perf_counter() - self._t0, 1e-9)
-        rate = f"{done / dt:,.0f} steps/s  {done * self.cells / dt / 1e6:,.1f} M cell-updates/s"
-        self._bar.update(self._task, completed=done, rate=rate)
-
-    def __exit__(self, *exc):
-        if self._bar is not None:
-            self._bar.__exit__(*exc)
+def run_rate(cells: int):
+    """Steps/s and cell-updates/s beside a run's bar."""
+    def rate(done: int, seconds: float) -> str:
+        dt = max(seconds, 1e-9)
+        return f"{done / dt:,.0f} steps/s  {done * cells / dt / 1e6:,.1f} M cell-updates/s"
+    return rate
 
 
 def add_standard_outputs(sim: Simulation, out: Path, *, start: int, stop: int, overwrite=False, append=False):
@@ -75,10 +52,11 @@ def run_to_output(cfg, out: Path, *, overwrite: bool = False, quiet: bool = Fals
     add_standard_outputs(sim, out, start=start, stop=stop, overwrite=overwrite, append=append)
     ny, nx = sim.state.shape
     t0 = time.perf_counter()
-    with Progress(stop - start, ny * nx, enabled=not quiet) as bar:
-        if bar.enabled:  # no extra stops in the stepping when nobody watches
-            chunk = max(1, min(1000, (stop - start) // 100 or 1))
-            sim.add_callback("progress", lambda s: bar.update(s, start), IterationInterval(chunk))
+    with Progress(f"run '{cfg.name}'", stop - start, unit="step", lines=4, rate=run_rate(ny * nx),
+                  enabled=False if quiet else None) as bar:
+        if bar.enabled:  # a bar moves in 100 stops, lines need only their 4
+            chunk = max(1, min(1000, (stop - start) // (100 if bar.tty else 4) or 1))
+            sim.add_callback("progress", lambda s: bar.advance(done=s.clock.step - start), IterationInterval(chunk))
         try:
             sim.run(until=stop)
         finally:
@@ -86,7 +64,7 @@ def run_to_output(cfg, out: Path, *, overwrite: bool = False, quiet: bool = Fals
     dt = time.perf_counter() - t0
     b = sim.state.budget()
     if not quiet:
-        typer.echo(f"wrote {out}: steps {start}..{stop} of '{cfg.name}' ({ny}x{nx}) in {dt:.2f} s; "
+        typer.echo(f"wrote {out}: steps {start}..{stop} of '{cfg.name}' ({nx} x {ny}) in {dt:.2f} s; "
                    f"budget error {b.error} units (volume {b.volume * 2.0**-24:.6g}, in {b.inflow * 2.0**-24:.6g}, "
                    f"out {b.outflow * 2.0**-24:.6g})")
     return sim

@@ -1069,6 +1069,34 @@ def held_bytes(ny: int, nx: int, nbands: int, window: int = _WINDOWS[0]) -> int:
     return nbands * per_band + 8 * (ny + 1) + 2 * nx * 8
 
 
+def _first_call(entry, *args):
+    """``entry(*args)``, announced to ``chuteflow.kernels.first_call_hooks`` when it has no
+    machine code in this process yet."""
+    from chuteflow.kernels import first_call_hooks
+
+    if entry.signatures or not first_call_hooks:
+        return entry(*args)
+    import time
+
+    name = entry.__name__.lstrip("_")
+    misses = sum(entry.stats.cache_misses.values())
+    try:  # Numba keeps an index file per cached function; without it the call compiles
+        import os
+
+        cached = os.path.exists(entry._cache._cache_file._index_path)
+    except AttributeError:  # pragma: no cover - another Numba layout
+        cached = False
+    for hook in first_call_hooks:
+        hook("start", name, cached=cached)
+    t0 = time.perf_counter()
+    result = entry(*args)
+    dt = time.perf_counter() - t0
+    compiled_now = sum(entry.stats.cache_misses.values()) > misses or not sum(entry.stats.cache_hits.values())
+    for hook in first_call_hooks:
+        hook("end", name, dt, compiled_now)
+    return result
+
+
 def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, diag=None,
             window=None, bands=None):
     """Advance the state arrays in place by ``nsteps`` steps; returns (inflow, outflow).
@@ -1120,11 +1148,12 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
             H, S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats)
     if parallel and nb > 1 and (nthreads > 1 or bands is not None):
         ctl = np.zeros(8, dtype=np.int64)
-        _run_parallel(*args, max(2, nthreads), ctl, np.zeros(nb, dtype=np.int64), np.zeros(nb, dtype=np.int64))
+        _first_call(_run_parallel, *args, max(2, nthreads), ctl, np.zeros(nb, dtype=np.int64),
+                    np.zeros(nb, dtype=np.int64))
         inflow, out = ctl[_C_INFLOW], ctl[_C_OUT]
         stats[0] = ctl[_C_FAR]
     else:
-        inflow, out = _run_serial(*args)
+        inflow, out = _first_call(_run_serial, *args)
     last_layout.update(bands=nb, window=L, workers=max(2, nthreads) if nb > 1 else 1,
                        held_bytes=held_bytes(ny, nx, nb, L), spilled=int(stats[0]))
     if window is None:

@@ -51,9 +51,6 @@ def animate(run_or_dataset, path: str | Path, *, kind: str = "relief", fps: floa
     stride : use every ``stride``-th snapshot
     progress : called as ``progress(done, total)`` after each frame
     """
-    from matplotlib import rc_context
-    from matplotlib.animation import FFMpegWriter, PillowWriter
-
     if kind not in ANIMATION_KINDS:
         raise ChuteflowError(f"unknown animation kind '{kind}'; choose one of {', '.join(ANIMATION_KINDS)}")
     if not (fps > 0 and np.isfinite(fps)):
@@ -72,8 +69,11 @@ def animate(run_or_dataset, path: str | Path, *, kind: str = "relief", fps: floa
     ny, nx = solid.shape
     open_ = ~solid
 
-    def frame(i):
-        z = np.asarray(da.isel(time=int(i)).values, dtype=np.float64)
+    # one read of the snapshots (a lazily opened file would be read twice per frame otherwise)
+    series = np.asarray(da.isel(time=idx).values, dtype=np.float64)
+
+    def frame(n):
+        z = series[n]
         if detrend and kind == "relief":
             from chuteflow.plotting.figures import _detrend_plane
 
@@ -82,8 +82,8 @@ def animate(run_or_dataset, path: str | Path, *, kind: str = "relief", fps: floa
 
     # one colour scale for the whole animation
     lo, hi = np.inf, -np.inf
-    for i in idx:
-        z = frame(i)
+    for n in range(idx.size):
+        z = frame(n)
         vals = z[open_] if open_.any() else z.ravel()
         lo, hi = min(lo, float(vals.min())), max(hi, float(vals.max()))
     if not hi > lo:
@@ -106,7 +106,7 @@ def animate(run_or_dataset, path: str | Path, *, kind: str = "relief", fps: floa
 
     fig = Figure(figsize=_even_figsize(*size_px, dpi), dpi=dpi, layout="constrained")
     ax = fig.add_subplot()
-    im = ax.imshow(image(frame(idx[0])), origin="upper", interpolation="nearest", cmap=cm, norm=norm,
+    im = ax.imshow(image(frame(0)), animated=True, origin="upper", interpolation="nearest", cmap=cm, norm=norm,
                    extent=(-0.5, nx - 0.5, ny - 0.5, -0.5))
     if kind == "depth" and solid.any():
         from matplotlib.colors import ListedColormap
@@ -123,25 +123,53 @@ def animate(run_or_dataset, path: str | Path, *, kind: str = "relief", fps: floa
     if "title" in ds.attrs:
         name = str(ds.attrs["title"]).replace("chuteflow run ", "") + ", "
     title = ax.set_title(f"{name}step {int(steps[idx[0]])}")
+    title.set_animated(True)
+
+    # the axes, colour bar and labels are drawn once; each frame redraws only the image and the
+    # title over that background (blitting) and hands the pixels to the encoder, about 30 times
+    # faster than a full redraw per frame (benchmarks/bench_animate.py)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    canvas = FigureCanvasAgg(fig)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+
+    def pixels(n):
+        if n:
+            im.set_data(image(frame(n)))
+            title.set_text(f"{name}step {int(steps[idx[n]])}")
+        canvas.restore_region(background)
+        ax.draw_artist(im)
+        ax.draw_artist(title)
+        return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
     fmt = ANIMATION_FORMATS[p.suffix.lower()]
-    rc = {}
-    if fmt == "mp4":
-        rc["animation.ffmpeg_path"] = ffmpeg_exe()
-        writer = FFMpegWriter(fps=fps, codec="libx264", extra_args=["-pix_fmt", "yuv420p"])
-    else:
-        writer = PillowWriter(fps=fps)
     tmp = atomic_target(p)
     try:
-        with rc_context(rc):
-            with writer.saving(fig, tmp, dpi=dpi):
-                for n, i in enumerate(idx):
-                    if n:
-                        im.set_data(image(frame(i)))
-                        title.set_text(f"{name}step {int(steps[i])}")
-                    writer.grab_frame()
-                    if progress is not None:
-                        progress(n + 1, idx.size)
+        first = pixels(0)
+        h, w = first.shape[:2]
+        if fmt == "mp4":
+            import imageio_ffmpeg
+
+            ffmpeg_exe()  # a clear error when the binary is missing
+            enc = imageio_ffmpeg.write_frames(str(tmp), (w, h), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
+                                              macro_block_size=2, output_params=["-f", "mp4"])
+            enc.send(None)
+            for n in range(idx.size):
+                enc.send(first if n == 0 else pixels(n))
+                if progress is not None:
+                    progress(n + 1, idx.size)
+            enc.close()
+        else:
+            from PIL import Image
+
+            frames = []
+            for n in range(idx.size):
+                frames.append(Image.fromarray(first if n == 0 else pixels(n)).quantize(colors=255))
+                if progress is not None:
+                    progress(n + 1, idx.size)
+            frames[0].save(tmp, format="GIF", save_all=True, append_images=frames[1:],
+                           duration=max(1, round(1000.0 / fps)), loop=0)
         commit(tmp, p)
     except OSError as exc:
         raise OutputError(f"animation '{p}' cannot be written: {exc.strerror or exc}") from None

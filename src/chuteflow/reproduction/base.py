@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Sequence
@@ -61,10 +62,40 @@ def cases() -> dict[str, Case]:
     return dict(CASES)
 
 
+#: the progress of the figure being reproduced and the run in it (see :func:`run_started`)
+_current = {"bar": None, "label": "", "t0": 0.0}
+
+
+def run_started(label: str) -> None:
+    """A case study starts its next simulation run: the previous one is reported finished
+    (one progress line, or a tick of the figure's bar, per run)."""
+    _run_finished()
+    _current.update(label=label, t0=time.perf_counter())
+
+
+def _run_finished() -> None:
+    bar, label = _current["bar"], _current["label"]
+    if bar is not None and label:
+        bar.advance(item=f"{label} in {time.perf_counter() - _current['t0']:.1f} s")
+    _current["label"] = ""
+
+
 def run_cases(figures: Sequence[str] | None, out: Path, *, fast: bool = False, overrides=()) -> list[CaseResult]:
+    from chuteflow.progress import Progress
+
     allc = cases()
     chosen = list(allc) if not figures else list(figures)
     results = []
-    for f in chosen:
-        results.append(allc[f].run(out, fast=fast, overrides=list(overrides)))
+    with Progress("reproduce", len(chosen), unit="figure") as figs:
+        for f in chosen:
+            with Progress(f"Fig. {f}", None, unit="run") as runs:
+                _current["bar"] = runs
+                try:
+                    r = allc[f].run(out, fast=fast, overrides=list(overrides))
+                    _run_finished()
+                finally:
+                    _current.update(bar=None, label="")
+            results.append(r)
+            held = sum(bool(c.holds) for c in r.claims)
+            figs.advance(item=f"Fig. {f} done in {r.elapsed_s:.1f} s, {held} of {len(r.claims)} claims hold")
     return results

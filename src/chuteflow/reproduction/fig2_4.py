@@ -13,7 +13,7 @@ import numpy as np
 
 from chuteflow.config import load_config
 from chuteflow.model import Model
-from chuteflow.reproduction.base import CaseResult, Claim, register_case
+from chuteflow.reproduction.base import CaseResult, Claim, register_case, run_started
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -45,6 +45,7 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     t0 = time.perf_counter()
     steps = 600 if fast else 3000
     cfg = load_config("fig2", overrides=[f"run.steps={steps}", *overrides])
+    run_started("fig2")
     m = Model(cfg)
     beta = cfg.rules.beta
     periodic = (cfg.boundary.top.value == "periodic", cfg.boundary.left.value == "periodic")
@@ -133,6 +134,7 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
     settle = 400 if fast else 1200
     window = 300 if fast else 600
     cfg = load_config(name, overrides=list(overrides))
+    run_started(f"{name} seed {cfg.run.seed}")
     m = Model(cfg)
     depth0 = float(m.state.depth().mean())
     rs, ts = [], []
@@ -381,6 +383,7 @@ def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None
     ov = (_FAST4 if fast else []) + [f"rules.phi={phi}"] + list(overrides)
     cfg = load_config(name, overrides=ov)
     n = steps if steps is not None else (2500 if fast else cfg.run.steps)
+    run_started(f"{name} phi {phi:g}")
     m = Model(cfg)
     n0 = int(0.8 * n)
     m.step(n0 - 1)
@@ -444,10 +447,10 @@ def _phi_sweep(phis, *, fast: bool, overrides, workers: int = 2):
         ov.append("run.steps=2500")
     try:
         ds, how = sweep("fig4", vary={"rules.phi": list(phis)}, overrides=ov, measures=_sweep_measures(),
-                        executor="local", workers=workers, progress=False), f"local pool, {workers} workers"
+                        executor="local", workers=workers, progress=None), f"local pool, {workers} workers"
     except Exception as exc:  # a pool that cannot start here: the same points, one after another
         ds, how = sweep("fig4", vary={"rules.phi": list(phis)}, overrides=ov, measures=_sweep_measures(),
-                        executor="serial", progress=False), f"serial ({type(exc).__name__}: {exc})"
+                        executor="serial", progress=None), f"serial ({type(exc).__name__}: {exc})"
     rows = []
     for p in phis:
         pt = ds.sel({"rules.phi": p}).isel(seed=0) if "seed" in ds.dims else ds.sel({"rules.phi": p})

@@ -31,7 +31,7 @@ from chuteflow.analysis import lattice_vectors
 from chuteflow.analysis.stripes import crests_and_troughs, measure_stripes
 from chuteflow.config import load_config
 from chuteflow.model import Model
-from chuteflow.reproduction.base import CaseResult, Claim, register_case
+from chuteflow.reproduction.base import CaseResult, Claim, register_case, run_started
 
 SCALE = float(2**24)
 
@@ -58,6 +58,7 @@ THRESHOLDS = dict(
 
 def _model(name: str, overrides, extra=()) -> Model:
     cfg = load_config(name, overrides=list(extra) + list(overrides))
+    run_started(name)
     return Model(cfg)
 
 

@@ -14,7 +14,7 @@ import numpy as np
 from chuteflow.errors import ChuteflowError, ConfigError
 from chuteflow.sweeps.executors import make_executor
 from chuteflow.sweeps.measures import resolve_measures
-from chuteflow.sweeps.progress import SweepProgress
+from chuteflow.progress import Progress
 from chuteflow.sweeps.runner import PointTask
 from chuteflow.sweeps.spec import SweepSpec
 from chuteflow.sweeps.store import FIELDS, SweepStore, open_sweep
@@ -83,13 +83,17 @@ def sweep(config=None, vary: Mapping[str, Any] | Iterable[str] | None = None, *,
                      for p in todo]
             log.info("sweep: %d points to run (%d already in %s) on %s", len(todo), skipped, out, ex.describe())
             failed = 0
-            bar = SweepProgress(spec.size, skipped=skipped, enabled=progress, where=ex.describe())
+            labels = {t.index: t.label for t in tasks}
+            bar = Progress(f"sweep ({ex.describe()})", spec.size, unit="point", enabled=progress)
             try:
                 with bar:
+                    if skipped:
+                        bar.advance(skipped, info=f"{skipped} already in the store")
                     for res in ex.run(tasks):
                         store.write(res)
                         failed += res.status != "done"
-                        bar.update(res, running=ex.running, retried=ex.retried)
+                        counts = f"running {ex.running}, failed {failed}" + (f", rerun {ex.retried}" if ex.retried else "")
+                        bar.advance(item=f"{labels.get(res.index, res.index)} {res.status}", info=counts)
                         if on_result is not None:
                             on_result(res)
             finally:
