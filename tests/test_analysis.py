@@ -386,11 +386,15 @@ def test_analyze_dataset_end_to_end():
          "hop_x": (("time", "y", "x"), np.zeros((nt, ny, nx))),
          "hop_y": (("time", "y", "x"), hop_y)},
         coords={"time": np.arange(nt) * 100, "y": np.arange(ny), "x": np.arange(nx)})
-    out = analyze_dataset(ds, options={"stripes": {"rows": slice(0, 35)},
-                                       "chevrons": {"band": 10}})
+    out = analyze_dataset(ds, options={"stripes": {"rows": slice(0, 35)}})
     assert out["shock"]["shock_y"] == pytest.approx(39.5)
     assert out["shock"]["regime"] == "detached"
-    assert out["stripes"]["wavelength"] == pytest.approx(10.25, rel=0.01)
+    # the obstacle's wake is no stripe pattern, nor a lattice; no friction wall, no chevrons
+    for name in ("stripes", "lattice", "chevrons", "slopes"):
+        assert "not_applicable" in out[name], name
+    free = ds.assign(solid=ds["solid"] * 0, depth=ds["depth"].where(~solid, 2.0))
+    st = analyze_dataset(free, what=["stripes"], options={"stripes": {"rows": slice(0, 35)}})["stripes"]
+    assert st["wavelength"] == pytest.approx(10.25, rel=0.01)
     assert np.allclose(out["velocity"]["u"], 1.0)
     assert out["roughness"]["growth"] is not None and len(out["roughness"]["roughness"]) == nt
     json.dumps(out)

@@ -20,12 +20,13 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d, uniform_filter1d
+from scipy.ndimage import gaussian_filter, gaussian_filter1d, uniform_filter1d
 from scipy.stats import siegelslopes
 
 from ._common import Result, as_field, as_mask, parabolic_offset
 
-__all__ = ["Chevron", "ChevronTrack", "chevron_near_wall", "chevron_track"]
+__all__ = ["Chevron", "ChevronTrack", "chevron_near_wall", "chevron_track", "dominant_ridge_line",
+           "ridge_field", "ridge_tracks", "wall_ridge_lines"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -220,3 +221,83 @@ def chevron_track(snapshots, *, times=None, **options) -> ChevronTrack:
                         angle_decreasing=bool(len(t) >= 2 and np.all(np.diff(ang[order]) < 0)),
                         distance_increasing=bool(len(t) >= 2 and np.all(np.diff(dist[order]) > 0)),
                         chevrons=chevs)
+
+
+def ridge_field(depth: np.ndarray, sigma: float = 1.0) -> np.ndarray:
+    """Ridge strength: the positive part of minus the cross-stream second difference of the
+    depth smoothed by a Gaussian of ``sigma`` cells (h.u./cell^2)."""
+    s = gaussian_filter(np.asarray(depth, float), sigma, mode="nearest")
+    lap = np.zeros_like(s)
+    lap[:, 1:-1] = s[:, :-2] + s[:, 2:] - 2 * s[:, 1:-1]
+    return np.maximum(-lap, 0.0)
+
+
+def ridge_tracks(band: np.ndarray, x_offset: int, *, threshold: float, min_rows: int, max_jump: int = 2):
+    """Ridge lines in a wall band (rows y downstream; column c = distance from the wall -
+    ``x_offset``): per-row ridge maxima above ``threshold`` linked row to row (nearest within
+    ``max_jump`` cells), each track of >= ``min_rows`` rows fitted by ``x = a + b y``.
+
+    ``b < 0``: the line comes closer to the wall downstream, i.e. it leans upstream away from the
+    wall (a Lambda, upstream-pointing chevron arm); ``b > 0``: a V (downstream-pointing) arm.
+    """
+    ny, nb = band.shape
+    open_tracks: list[list[tuple[int, int]]] = []
+    done: list[list[tuple[int, int]]] = []
+    for y in range(ny):
+        r = band[y]
+        peaks = [i for i in range(1, nb - 1) if r[i] > threshold and r[i] >= r[i - 1] and r[i] > r[i + 1]]
+        used: set[int] = set()
+        still = []
+        for tr in open_tracks:
+            ly, lx = tr[-1]
+            cand = [p for p in peaks if abs(p - lx) <= max_jump and p not in used]
+            if cand and y - ly == 1:
+                p = min(cand, key=lambda q: abs(q - lx))
+                used.add(p)
+                tr.append((y, p))
+                still.append(tr)
+            else:
+                done.append(tr)
+        for p in peaks:
+            if p not in used:
+                still.append([(y, p)])
+        open_tracks = still
+    done.extend(open_tracks)
+    out = []
+    for tr in done:
+        if len(tr) < min_rows:
+            continue
+        ys = np.array([t[0] for t in tr], float)
+        xs = np.array([t[1] for t in tr], float) + x_offset
+        b, a = np.polyfit(ys, xs, 1)
+        strength = float(np.mean([band[t[0], t[1]] for t in tr]))
+        out.append(dict(y0=int(ys[0]), y1=int(ys[-1]), rows=len(tr), slope=float(b),
+                        angle=float(np.degrees(np.arctan(abs(b)))), lam=bool(b < 0),
+                        distance=float(xs.mean()), strength=strength, weight=strength * len(tr)))
+    return out
+
+
+def wall_ridge_lines(depth, *, notch_width: int = 0, threshold: float = 0.1, min_rows: int = 12,
+                     edge_rows: int = 5, walls=("left", "right")) -> dict:
+    """Chevron arms near the side walls: the ridge lines of :func:`ridge_field` in the band from
+    just outside the notches' imprint (``notch_width + 3`` cells from the wall) to a quarter of
+    the width, per wall (the right wall mirrored), as :func:`ridge_tracks` finds them. Each line
+    is a dict: rows ``y0 .. y1``, ``slope`` dx/dy, ``angle`` to the wall (degrees), ``lam``
+    (leans upstream away from the wall: an upstream-pointing Lambda arm), ``distance`` (mean
+    cells from the wall), ``strength`` and ``weight`` (strength x rows).
+
+    The reproduction of Figs. 6 and 7 and ``chuteflow analyze --what chevrons`` call this."""
+    d = as_field(depth, name="depth")
+    nx = d.shape[1]
+    x0 = int(notch_width) + 3
+    x1 = max(x0 + 4, nx // 4)
+    r = ridge_field(d)[edge_rows:-edge_rows]
+    sides = {"left": r, "right": r[:, ::-1]}
+    return {side: ridge_tracks(sides[side][:, x0:x1 + 1], x0, threshold=threshold, min_rows=min_rows)
+            for side in walls}
+
+
+def dominant_ridge_line(tracks: dict):
+    """The most prominent ridge line (largest strength x rows) over the walls, or None."""
+    allt = [dict(t, side=s) for s, ts in tracks.items() for t in ts]
+    return max(allt, key=lambda t: t["weight"]) if allt else None

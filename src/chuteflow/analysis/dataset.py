@@ -14,18 +14,20 @@ import numpy as np
 
 from ._common import to_jsonable
 from .bumps import bump_velocity, spacetime_diagram
-from .chevrons import chevron_near_wall, chevron_track
-from .lattice import lattice_vectors
+from .chevrons import dominant_ridge_line, wall_ridge_lines
+from .flow import flow_means
+from .lattice import lattice_holds, lattice_modes
 from .roughness import roughness_growth, roughness_series
 from .shocks import shock_position
 from .slopes import slope_histogram
 from .stripes import crests_and_troughs, measure_stripes, streamwise_mean_profile
 from .velocity import velocity_at_extrema, velocity_profiles
 
-__all__ = ["ANALYSES", "snapshot", "solid_mask", "times", "analyze_dataset"]
+__all__ = ["ANALYSES", "NotApplicable", "PRECONDITIONS", "analyze_dataset", "run_config", "snapshot",
+           "solid_mask", "times"]
 
 ANALYSES = ("slopes", "roughness", "bumps", "shock", "stripes", "velocity", "chevrons",
-            "lattice")
+            "lattice", "flow")
 
 
 def _values(ds, name):
@@ -62,104 +64,196 @@ def _window(ds, last):
     return slice(max(0, n - int(last)), n) if last else slice(0, n)
 
 
+def run_config(ds) -> dict:
+    """The run's resolved configuration (the ``config_json`` attribute chuteflow writes), or {}."""
+    import json
+
+    text = getattr(ds, "attrs", {}).get("config_json")
+    try:
+        return json.loads(text) if text else {}
+    except (TypeError, ValueError):
+        return {}
+
+
+class NotApplicable(Exception):
+    """A measure's precondition fails on this data; the message says why."""
+
+
+#: what each measure assumes about the run, checked on the data before it is computed
+PRECONDITIONS = {
+    "slopes": "the surface is at rest (unchanged between the last two snapshots) and has no obstacle: "
+              "the slope cutoff is the angle of repose of a pile at rest",
+    "roughness": "a growth rate needs >= 4 snapshots",
+    "bumps": "a streamwise-periodic chute (the space-time correlation is circular), >= 3 evenly spaced "
+             "snapshots, spaced closely enough that a bump moves less than a quarter of the length between them",
+    "shock": "an obstacle in the domain",
+    "stripes": "no obstacle, and at least two wavelengths across the chute",
+    "velocity": "the flux fields (written with run.flux = true)",
+    "chevrons": "a side wall that slows the flow (boundary 'no_slip' or 'wall_friction' left or right), where the "
+                "paper's chevrons form",
+    "lattice": "no obstacle (a wake is not a lattice); the verdict is the Fig. 8 criterion (each mode >= 0.3 "
+               "of its spectrum and >= 3 periods in the domain)",
+    "flow": "the flux fields (run.flux = true), or a chute with an outlet (the flux through it)",
+}
+
+
+def _need(ok: bool, why: str) -> None:
+    if not ok:
+        raise NotApplicable(why)
+
+
+def _at_rest(ds, sol) -> None:
+    h = _values(ds, "height" if "height" in ds else "depth")
+    _need(h.shape[0] >= 2, "one snapshot only: cannot tell whether the pile is at rest (write two or more)")
+    fl = ~sol if sol is not None else np.ones(h.shape[1:], bool)
+    change = float(np.abs(h[-1][fl] - h[-2][fl]).max())
+    _need(change <= 1e-6, f"the surface still moves (up to {change:.3g} h.u. between the last two snapshots): "
+                          "the slope cutoff is the angle of repose of a pile at rest")
+
+
+def _even_times(t: np.ndarray, n_min: int) -> float:
+    _need(t.size >= n_min, f"{t.size} snapshot(s) in the window; needs >= {n_min}")
+    steps = np.diff(t)
+    dt = float(steps.mean())
+    _need(np.ptp(steps) <= 1e-9 * max(dt, 1.0),
+          f"the snapshots are not evenly spaced (steps {', '.join(f'{int(x)}' for x in t[:6])}"
+          f"{', ...' if t.size > 6 else ''}); write them with run.output_every")
+    return dt
+
+
+def _friction_walls(cfg: dict) -> list[str]:
+    b = cfg.get("boundary", {})
+    return [w for w in ("left", "right") if b.get(w) in ("wall_friction", "no_slip")]
+
+
 def analyze_dataset(ds, what=None, *, time=-1, last=None, options=None) -> dict[str, Any]:
-    """Run the named analyses and return ``{name: result.to_dict()}`` (JSON-ready).
+    """Run the named analyses and return ``{name: result.to_dict()}`` (JSON-ready); a measure
+    whose precondition (:data:`PRECONDITIONS`) fails on the data gives
+    ``{"not_applicable": why}`` instead of a number.
 
     Parameters
     ----------
     ds : xarray.Dataset (or any mapping of name -> object with ``.values``).
-    what : iterable of names from :data:`ANALYSES` (default: those the data allow).
+    what : iterable of names from :data:`ANALYSES` (default: all).
     time : time index of the snapshot for single-field analyses (slopes, shock, stripes,
         chevrons, lattice).
     last : use only the last ``last`` time records for time-series analyses (roughness growth,
-        bumps, velocity profiles, chevron track); default all.
+        bumps, velocity profiles, flow means); default all.
     options : ``{name: {keyword: value}}`` passed to the underlying function, e.g.
-        ``{"chevrons": {"wall": "right", "band": 30}}``.
+        ``{"chevrons": {"threshold": 0.2}}``.
 
     What each name runs: ``slopes`` :func:`slope_histogram` of ``height``; ``roughness``
     :func:`roughness_series` of ``depth`` and :func:`roughness_growth` against ``time``;
-    ``bumps`` :func:`bump_velocity` of the :func:`spacetime_diagram` of ``depth`` with
-    ``dt`` = the (uniform) spacing of ``time``; ``shock`` :func:`shock_position`; ``stripes``
-    :func:`measure_stripes` and :func:`crests_and_troughs`; ``velocity``
-    :func:`velocity_profiles` (needs ``moved``, ``hop_x``, ``hop_y``) and, with stripes,
-    :func:`velocity_at_extrema`; ``chevrons`` :func:`chevron_near_wall` of the snapshot and
-    :func:`chevron_track` over the window; ``lattice`` :func:`lattice_vectors`.
+    ``bumps`` :func:`bump_velocity` of the :func:`spacetime_diagram` of ``depth``;
+    ``shock`` :func:`shock_position`; ``stripes`` :func:`measure_stripes` and
+    :func:`crests_and_troughs`; ``velocity`` :func:`velocity_profiles` and, with stripes,
+    :func:`velocity_at_extrema`; ``chevrons`` :func:`wall_ridge_lines` (the detector of the
+    Fig. 6/7 reproduction, with its thresholds) and its dominant line; ``lattice``
+    :func:`lattice_modes` and :func:`lattice_holds` (the Fig. 8 criterion); ``flow``
+    :func:`flow_means`.
     """
     opts = {k: dict(v) for k, v in (options or {}).items()}
     unknown = set(opts) - set(ANALYSES)
     if unknown:
         raise ValueError(f"options for unknown analyses: {sorted(unknown)}")
-    sol = solid_mask(ds)
-    has_flow = all(n in ds for n in ("moved", "hop_x", "hop_y"))
-    if what is None:
-        what = [a for a in ANALYSES if a != "velocity" or has_flow]
-        if sol is None or not sol.any():
-            what = [a for a in what if a != "shock"]
-        if _values(ds, "depth").shape[0] < 2:
-            what = [a for a in what if a not in ("roughness", "bumps")]
+    what = list(ANALYSES) if what is None else list(what)
     out: dict[str, Any] = {}
+    for name in what:
+        if name not in ANALYSES:
+            raise ValueError(f"unknown analysis {name!r}; choose from {ANALYSES}")
+        try:
+            out[name] = _measure(ds, name, opts.get(name, {}), time=time, last=last)
+        except NotApplicable as exc:
+            out[name] = {"not_applicable": str(exc)}
+    return out
+
+
+def _measure(ds, name: str, o: dict, *, time, last):
+    cfg = run_config(ds)
+    sol = solid_mask(ds)
+    obstacle = sol is not None and bool(sol.any())
     win = _window(ds, last)
     t = times(ds)[win]
     depth_series = _values(ds, "depth")[win]
-    for name in what:
-        o = opts.get(name, {})
-        if name == "slopes":
-            field = snapshot(ds, "height" if "height" in ds else "depth", time)
-            out[name] = slope_histogram(field, solid=sol, **o).to_dict()
-        elif name == "roughness":
-            det = o.pop("detrend_method", "plane")
-            series = roughness_series(depth_series, detrend_method=det, solid=sol)
-            res = {"times": t, "roughness": series}
-            try:
-                res["growth"] = roughness_growth(series, t, **o).to_dict()
-            except ValueError as exc:
-                res["growth"] = None
-                res["growth_error"] = str(exc)
-            out[name] = to_jsonable(res)
-        elif name == "bumps":
-            st = spacetime_diagram(depth_series, solid=sol)
-            steps = np.diff(t)
-            dt = float(steps.mean()) if steps.size else 1.0
-            if steps.size and np.ptp(steps) > 1e-9 * max(dt, 1.0):
-                raise ValueError("bumps: time records are not evenly spaced")
-            out[name] = bump_velocity(st, dt=o.pop("dt", dt), **o).to_dict()
-        elif name == "shock":
-            if sol is None:
-                raise ValueError("shock: dataset has no solid mask")
-            out[name] = shock_position(snapshot(ds, "depth", time), sol, **o).to_dict()
-        elif name == "stripes":
-            d = snapshot(ds, "depth", time)
-            ct_opts = {k: o.pop(k) for k in ("prominence", "distance", "periodic") if k in o}
-            res = measure_stripes(d, solid=sol, **o).to_dict()
-            ct = crests_and_troughs(streamwise_mean_profile(d, solid=sol), **ct_opts)
-            res["crests"], res["troughs"] = ct.crests.tolist(), ct.troughs.tolist()
-            out[name] = res
-        elif name == "velocity":
-            if not has_flow:
-                raise ValueError("velocity: dataset lacks moved/hop_x/hop_y")
-            wgt = o.pop("weighting", "moved")
-            vp = velocity_profiles(_values(ds, "moved")[win], _values(ds, "hop_x")[win],
-                                   _values(ds, "hop_y")[win], weighting=wgt,
-                                   depth=depth_series if wgt == "depth" else None, solid=sol)
-            res = vp.to_dict()
-            prof = streamwise_mean_profile(depth_series.mean(axis=0), solid=sol)
-            ct = crests_and_troughs(prof, **o)
-            if ct.crests.size and ct.troughs.size:
-                res["extrema"] = velocity_at_extrema(vp.u, vp.w, ct.crests, ct.troughs,
-                                                     profile=prof).to_dict()
-            out[name] = res
-        elif name == "chevrons":
-            o.setdefault("solid", sol)
-            res = chevron_near_wall(snapshot(ds, "depth", time), **o).to_dict()
-            if depth_series.shape[0] >= 2:
-                try:
-                    res["track"] = chevron_track(depth_series, times=t, **o).to_dict()
-                except ValueError as exc:
-                    res["track"] = None
-                    res["track_error"] = str(exc)
-            out[name] = res
-        elif name == "lattice":
-            out[name] = lattice_vectors(snapshot(ds, "depth", time), solid=sol, **o).to_dict()
+    has_flow = all(n in ds for n in ("moved", "hop_x", "hop_y"))
+    if name == "slopes":
+        _need(not obstacle, "the domain holds an obstacle: the slopes at its faces are not a repose angle")
+        _at_rest(ds, sol)
+        field = snapshot(ds, "height" if "height" in ds else "depth", time)
+        return slope_histogram(field, solid=sol, **o).to_dict()
+    if name == "roughness":
+        det = o.pop("detrend_method", "plane")
+        series = roughness_series(depth_series, detrend_method=det, solid=sol)
+        res = {"times": t, "roughness": series}
+        if t.size >= 4:
+            res["growth"] = roughness_growth(series, t, **o).to_dict()
         else:
-            raise ValueError(f"unknown analysis {name!r}; choose from {ANALYSES}")
-    return out
+            res["growth"] = {"not_applicable": f"{t.size} snapshot(s): a growth rate needs >= 4"}
+        return to_jsonable(res)
+    if name == "bumps":
+        top = cfg.get("boundary", {}).get("top")
+        _need(top in (None, "periodic"), f"the chute is not periodic streamwise (inlet '{top}'): "
+                                         "the bump correlation assumes bumps leave at the outlet and re-enter at the inlet")
+        dt = _even_times(t, 3)
+        ny = depth_series.shape[1]
+        _need(dt <= ny / 4, f"snapshots {dt:g} steps apart on a chute {ny} cells long: a bump may travel "
+                            f"more than a quarter of the length between them (write them every <= {ny // 4} steps)")
+        st = spacetime_diagram(depth_series, solid=sol)
+        return bump_velocity(st, dt=o.pop("dt", dt), **o).to_dict()
+    if name == "shock":
+        _need(obstacle, "the domain has no obstacle")
+        return shock_position(snapshot(ds, "depth", time), sol, **o).to_dict()
+    if name == "stripes":
+        _need(not obstacle, "the domain holds an obstacle: its wake is not a stripe pattern")
+        d = snapshot(ds, "depth", time)
+        ct_opts = {k: o.pop(k) for k in ("prominence", "distance", "periodic") if k in o}
+        res = measure_stripes(d, solid=sol, **o).to_dict()
+        _need(res["n_stripes"] >= 2, f"{res['n_stripes']:.2f} wavelengths across the chute (the strongest mode, "
+                                     f"{res['wavelength']:.3g} cells): a stripe pattern needs >= 2")
+        ct = crests_and_troughs(streamwise_mean_profile(d, solid=sol), **ct_opts)
+        res["crests"], res["troughs"] = ct.crests.tolist(), ct.troughs.tolist()
+        return res
+    if name == "velocity":
+        _need(has_flow, "the run has no flux fields (moved, hop_x, hop_y): they are written with run.flux = true")
+        wgt = o.pop("weighting", "moved")
+        vp = velocity_profiles(_values(ds, "moved")[win], _values(ds, "hop_x")[win],
+                               _values(ds, "hop_y")[win], weighting=wgt,
+                               depth=depth_series if wgt == "depth" else None, solid=sol)
+        res = vp.to_dict()
+        prof = streamwise_mean_profile(depth_series.mean(axis=0), solid=sol)
+        ct = crests_and_troughs(prof, **o)
+        if ct.crests.size and ct.troughs.size:
+            res["extrema"] = velocity_at_extrema(vp.u, vp.w, ct.crests, ct.troughs, profile=prof).to_dict()
+        return res
+    if name == "chevrons":
+        walls = _friction_walls(cfg)
+        _need(bool(walls), "no side wall that slows the flow (boundary left/right 'no_slip' or 'wall_friction'): "
+                           "the chevrons of Figs. 6-7 form at such walls")
+        _need(not obstacle, "the domain holds an obstacle")
+        o.setdefault("notch_width", int(cfg.get("initial", {}).get("notch_width", 0) or 0))
+        d = snapshot(ds, "depth", time)
+        tracks = wall_ridge_lines(d, walls=tuple(walls), **o)
+        dom = dominant_ridge_line(tracks)
+        _need(dom is not None, "no ridge line near the walls spans enough rows")
+        return {"angle_deg": dom["angle"], "distance_from_wall": dom["distance"],
+                "orientation": "upstream" if dom["lam"] else "downstream", "wall": dom["side"],
+                "rows": [dom["y0"], dom["y1"]], "strength": dom["strength"],
+                "lines": {s: len(ts) for s, ts in tracks.items()}}
+    if name == "lattice":
+        _need(not obstacle, "the domain holds an obstacle: its wake is not a lattice")
+        d = snapshot(ds, "depth", time)
+        _need(d.shape[0] > 20, f"{d.shape[0]} rows: too short for a streamwise lattice")
+        periodic = cfg.get("boundary", {}).get("left") == "periodic"
+        cross, stream = lattice_modes(d, periodic_x=periodic)
+        return {"is_lattice": lattice_holds(cross, stream, d.shape, **o),
+                "cross_wavelength": cross.wavelength, "cross_power_fraction": cross.power_fraction,
+                "stream_wavelength": stream.wavelength, "stream_power_fraction": stream.power_fraction}
+    if name == "flow":
+        if "flux_y" in ds:
+            return flow_means(depth_series, times=t, flux_y=_values(ds, "flux_y")[win], solid=sol,
+                              starts_run=bool(t.size) and t[0] == times(ds)[0] == 0).to_dict()
+        bottom = cfg.get("boundary", {}).get("bottom")
+        _need("outflow" in ds and bottom not in ("periodic", "no_flux", "wall_friction"),
+              "no outlet and no flux fields: write them with run.flux = true")
+        return flow_means(depth_series, times=t, outflow=_values(ds, "outflow")[win], solid=sol).to_dict()
+    raise ValueError(f"unknown analysis {name!r}; choose from {ANALYSES}")

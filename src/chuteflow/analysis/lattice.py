@@ -9,7 +9,7 @@ import numpy as np
 from ._common import Result, as_field, as_mask, parabolic_offset
 from .roughness import detrend as _detrend
 
-__all__ = ["Lattice", "power_spectrum_2d", "lattice_vectors"]
+__all__ = ["Lattice", "power_spectrum_2d", "lattice_vectors", "lattice_modes", "lattice_holds"]
 
 
 def _auto_detrend(d, sol, periodic):
@@ -182,3 +182,36 @@ def lattice_vectors(depth, *, periodic=(True, True), solid=None, detrend="auto",
                    period_x=1.0 / kx_max if kx_max > 1e-12 else float("inf"),
                    power1=pw1, power2=pw2, order=float(order), balance=float(balance),
                    aligned=aligned, is_lattice=bool(order >= min_order and balance >= min_balance))
+
+
+def lattice_modes(depth: np.ndarray, *, periodic_x: bool, edge_rows: int = 5):
+    """Dominant cross-stream and streamwise modes of the surface pattern.
+
+    The depth field (interior rows) minus each row's mean is analysed by
+    :func:`measure_stripes` along x (no window if x is periodic, else Hann) and, transposed,
+    along y with a Hann window after removing each column's linear trend. Returns both
+    wavelengths and power fractions. The reproduction of Fig. 8 and ``chuteflow analyze
+    --what lattice`` call this; :func:`lattice_holds` is their verdict.
+    """
+    from .stripes import measure_stripes
+
+    d = np.asarray(depth, float)[edge_rows:-edge_rows]
+    d = d - d.mean(axis=1, keepdims=True)
+    cross = measure_stripes(d, window=None if periodic_x else "hann", min_wavelength=3.0,
+                            max_wavelength=d.shape[1] / 3)
+    y = np.arange(d.shape[0], dtype=float)
+    coef = np.polyfit(y, d, 1)
+    dt = (d - (coef[0][None, :] * y[:, None] + coef[1][None, :])).T
+    stream = measure_stripes(dt, window="hann", min_wavelength=3.0, max_wavelength=d.shape[0] / 3)
+    return cross, stream
+
+
+
+
+def lattice_holds(cross, stream, shape, *, power_fraction: float = 0.3, edge_rows: int = 5) -> bool:
+    """The verdict on :func:`lattice_modes`: a lattice when the dominant cross-stream and
+    streamwise modes each hold >= ``power_fraction`` of their spectrum and each repeats at least
+    three times in the domain (interior rows)."""
+    nyi, nxi = shape[0] - 2 * edge_rows, shape[1]
+    return bool(cross.power_fraction >= power_fraction and stream.power_fraction >= power_fraction
+                and cross.wavelength <= nxi / 3 and stream.wavelength <= nyi / 3)

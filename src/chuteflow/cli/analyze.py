@@ -43,14 +43,16 @@ def _scalar(v) -> str:
 @app.command()
 def analyze(
     run: Path = typer.Argument(..., help="a run output (.nc or .zarr)"),
-    what: Optional[List[str]] = typer.Option(None, "--what", "-w", help="analyses to run (repeatable or comma-separated; default: all the data allow)"),
+    what: Optional[List[str]] = typer.Option(None, "--what", "-w", help="analyses to run (repeatable or comma-separated; default: all; a measure whose preconditions fail says 'not applicable' and why)"),
     time: Optional[int] = typer.Option(None, "--time", "-t", help="step of the snapshot for single-field analyses (default: the last)"),
     last: Optional[int] = typer.Option(None, "--last", help="use only the last N snapshots for time-series analyses"),
     as_json: bool = typer.Option(False, "--json", help="print the full results as JSON"),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="also write the JSON results to this file"),
 ):
     """Measure a run: slope histogram, roughness growth, bump velocity, shock position and
-    flow regime, stripe wavelength, velocity profiles, chevrons, lattice vectors.
+    flow regime, stripe wavelength, velocity profiles, chevrons, lattice, mean flow (depth,
+    flux, speed over time). Each measure checks its preconditions on the data and answers
+    "not applicable: why" when they fail.
 
     Example: chuteflow analyze fig5.nc --what stripes,velocity --json
     """
@@ -96,6 +98,9 @@ def analyze(
         return
     typer.echo(f"{run}: '{result.config.name}', snapshot at step {doc['step']}")
     for name, res in results.items():
+        if isinstance(res, dict) and set(res) == {"not_applicable"}:
+            typer.echo(f"{name}: not applicable: {res['not_applicable']}")
+            continue
         typer.echo(f"{name}:")
         for line in _summary(res):
             typer.echo(line)

@@ -24,10 +24,11 @@ import time
 from pathlib import Path
 
 import numpy as np
-from scipy.ndimage import gaussian_filter
 from scipy.signal import find_peaks
 
 from chuteflow.analysis import lattice_vectors
+from chuteflow.analysis.chevrons import dominant_ridge_line as _dominant, wall_ridge_lines
+from chuteflow.analysis.lattice import lattice_holds, lattice_modes as _lattice
 from chuteflow.analysis.stripes import crests_and_troughs, measure_stripes
 from chuteflow.config import load_config
 from chuteflow.model import Model
@@ -180,99 +181,14 @@ def _interp_periodic(f: np.ndarray, x: np.ndarray) -> np.ndarray:
 
 # ----------------------------------------------------------------------------- Figs. 6-7 helpers
 
-def _ridge_field(depth: np.ndarray, sigma: float = 1.0) -> np.ndarray:
-    """Ridge strength: the positive part of minus the cross-stream second difference of the
-    depth smoothed by a Gaussian of ``sigma`` cells (h.u./cell^2)."""
-    s = gaussian_filter(np.asarray(depth, float), sigma, mode="nearest")
-    lap = np.zeros_like(s)
-    lap[:, 1:-1] = s[:, :-2] + s[:, 2:] - 2 * s[:, 1:-1]
-    return np.maximum(-lap, 0.0)
-
-
-def _ridge_tracks(band: np.ndarray, x_offset: int, *, threshold: float, min_rows: int, max_jump: int = 2):
-    """Ridge lines in a wall band (rows y downstream; column c = distance from the wall -
-    ``x_offset``): per-row ridge maxima above ``threshold`` linked row to row (nearest within
-    ``max_jump`` cells), each track of >= ``min_rows`` rows fitted by ``x = a + b y``.
-
-    ``b < 0``: the line comes closer to the wall downstream, i.e. it leans upstream away from the
-    wall (a Lambda, upstream-pointing chevron arm); ``b > 0``: a V (downstream-pointing) arm.
-    """
-    ny, nb = band.shape
-    open_tracks: list[list[tuple[int, int]]] = []
-    done: list[list[tuple[int, int]]] = []
-    for y in range(ny):
-        r = band[y]
-        peaks = [i for i in range(1, nb - 1) if r[i] > threshold and r[i] >= r[i - 1] and r[i] > r[i + 1]]
-        used: set[int] = set()
-        still = []
-        for tr in open_tracks:
-            ly, lx = tr[-1]
-            cand = [p for p in peaks if abs(p - lx) <= max_jump and p not in used]
-            if cand and y - ly == 1:
-                p = min(cand, key=lambda q: abs(q - lx))
-                used.add(p)
-                tr.append((y, p))
-                still.append(tr)
-            else:
-                done.append(tr)
-        for p in peaks:
-            if p not in used:
-                still.append([(y, p)])
-        open_tracks = still
-    done.extend(open_tracks)
-    out = []
-    for tr in done:
-        if len(tr) < min_rows:
-            continue
-        ys = np.array([t[0] for t in tr], float)
-        xs = np.array([t[1] for t in tr], float) + x_offset
-        b, a = np.polyfit(ys, xs, 1)
-        strength = float(np.mean([band[t[0], t[1]] for t in tr]))
-        out.append(dict(y0=int(ys[0]), y1=int(ys[-1]), rows=len(tr), slope=float(b),
-                        angle=float(np.degrees(np.arctan(abs(b)))), lam=bool(b < 0),
-                        distance=float(xs.mean()), strength=strength, weight=strength * len(tr)))
-    return out
-
-
-def _chevrons(depth: np.ndarray, cfg, *, edge_rows: int = 5):
-    """Ridge tracks near both walls (the right wall mirrored), in the band from just outside
-    the notches' imprint (``notch_width + 3`` cells from the wall) to a quarter of the width."""
-    x0 = int(cfg.initial.notch_width) + 3
-    x1 = max(x0 + 4, cfg.grid.nx // 4)
-    r = _ridge_field(depth)[edge_rows:-edge_rows]
-    tracks = {}
-    for side, f in (("left", r), ("right", r[:, ::-1])):
-        tracks[side] = _ridge_tracks(f[:, x0:x1 + 1], x0, threshold=THRESHOLDS["chevron_threshold"],
-                                     min_rows=THRESHOLDS["chevron_min_rows"])
-    return tracks
-
-
-def _dominant(tracks: dict):
-    """The most prominent ridge line (largest strength x rows) over both walls, or None."""
-    allt = [dict(t, side=s) for s, ts in tracks.items() for t in ts]
-    return max(allt, key=lambda t: t["weight"]) if allt else None
+def _chevrons(depth: np.ndarray, cfg):
+    """Ridge lines near both walls (:func:`chuteflow.analysis.wall_ridge_lines`, the same call
+    as ``chuteflow analyze --what chevrons``)."""
+    return wall_ridge_lines(depth, notch_width=int(cfg.initial.notch_width),
+                            threshold=THRESHOLDS["chevron_threshold"], min_rows=THRESHOLDS["chevron_min_rows"])
 
 
 # ----------------------------------------------------------------------------- Fig. 8 helper
-
-def _lattice(depth: np.ndarray, *, periodic_x: bool, edge_rows: int = 5):
-    """Dominant cross-stream and streamwise modes of the surface pattern.
-
-    The depth field (interior rows) minus each row's mean is analysed by
-    :func:`measure_stripes` along x (no window if x is periodic, else Hann) and, transposed,
-    along y with a Hann window after removing each column's linear trend. Returns both
-    wavelengths and power fractions.
-    """
-    d = np.asarray(depth, float)[edge_rows:-edge_rows]
-    d = d - d.mean(axis=1, keepdims=True)
-    cross = measure_stripes(d, window=None if periodic_x else "hann", min_wavelength=3.0,
-                            max_wavelength=d.shape[1] / 3)
-    y = np.arange(d.shape[0], dtype=float)
-    coef = np.polyfit(y, d, 1)
-    dt = (d - (coef[0][None, :] * y[:, None] + coef[1][None, :])).T
-    stream = measure_stripes(dt, window="hann", min_wavelength=3.0, max_wavelength=d.shape[0] / 3)
-    return cross, stream
-
 
 # ----------------------------------------------------------------------------- the cases
 
@@ -504,8 +420,7 @@ def run_fig8(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
                  "lv_order": round(float(lv.order), 3), "lv_balance": round(float(lv.balance), 3),
                  "lv_repeats": [round(rep_y, 2), round(rep_x, 2)],
                  "lv_lattice_3_repeats": bool(lv.is_lattice and rep_y >= 3 and rep_x >= 3)})
-    holds = (cross.power_fraction >= T and stream.power_fraction >= T
-             and cross.wavelength <= nxi / 3 and stream.wavelength <= nyi / 3)
+    holds = lattice_holds(cross, stream, d.shape, power_fraction=T)
     claims = [Claim("8", "the pattern is ordered on a streamwise and a cross-stream lattice",
                     "scales aligned in both a streamwise and a cross-stream lattice (Fig. 8)", meas, bool(holds),
                     f"dominant cross-stream and streamwise modes each hold >= {T} of their spectrum, each with >= 3 periods in the domain")]

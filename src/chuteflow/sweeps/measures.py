@@ -342,6 +342,32 @@ def mean_speed(run: PointRun) -> float:
     return _mean_speed(run)
 
 
+def _flow(run: PointRun):
+    """:func:`chuteflow.analysis.flow_means` of the last step (the call ``chuteflow analyze
+    --what flow`` makes on a run written with run.flux = true)."""
+    from chuteflow.analysis.flow import flow_means
+    from chuteflow.kernels.fixedpoint import INV_SCALE
+
+    d = run.diagnostics
+    if "moved" not in d:
+        flux = np.zeros((1, *run.depth.shape))
+    else:
+        flux = (np.asarray(d["moved"], dtype=np.float64) * INV_SCALE * np.asarray(d["hop_y"], dtype=np.float64))[None]
+    return flow_means(run.depth[None], flux_y=flux, solid=run.solid)
+
+
+@register_measure("flow_speed", kind="float", units="cells/step")
+def flow_speed(run: PointRun) -> float:
+    """depth-averaged streamwise speed of the material in the last step: mean flux / mean depth"""
+    return _flow(run).mean_speed
+
+
+@register_measure("flow_flux", kind="float", units="h.u. cell/step")
+def flow_flux(run: PointRun) -> float:
+    """streamwise mass flux moved * hop_y in the last step, mean per open cell"""
+    return _flow(run).mean_flux
+
+
 @register_measure("moved", kind="float", units="h.u.")
 def moved(run: PointRun) -> float:
     """material moved in the last step, mean per fluid cell"""
