@@ -75,7 +75,7 @@ def test_values_are_typed_by_the_declared_parameter():
     ("obstacle.kind=wedge,cube", "not allowed"),
     ("rules.rough_bottom=maybe", "not a boolean"),
     ("rules.phi=1,1.0", "twice"),
-    ("run.seed=1,2", "--seeds"),
+    ("run.seed=1,2", "seeds option"),
     ("run.output_steps=1,2", "cannot be varied"),
     ("rules.phi", "KEY="),
 ])

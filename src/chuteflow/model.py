@@ -16,12 +16,37 @@ from chuteflow.state import State
 KERNELS = ("compiled", "reference")
 
 
-def build_state(config: Config) -> State:
-    """The state at step 0 described by a configuration (base, obstacles, initial surface)."""
+def _array(a, name: str, shape, dtype) -> np.ndarray:
+    arr = np.asarray(a)
+    if arr.shape != shape:
+        raise ConfigError(f"{name} has shape {arr.shape}; the grid is (ny, nx) = {shape}")
+    if dtype is bool:
+        if arr.dtype != bool and not np.isin(arr, (0, 1)).all():
+            raise ConfigError(f"{name} must be boolean (True = solid) or 0/1")
+        return arr.astype(bool)
+    arr = arr.astype(np.float64)
+    if not np.isfinite(arr).all():
+        raise ConfigError(f"{name} holds NaN or infinite values")
+    return arr
+
+
+def build_state(config: Config, *, depth=None, base=None, solid=None) -> State:
+    """The state at step 0 described by a configuration (base, obstacles, initial surface).
+
+    ``depth``, ``base``, ``solid``: NumPy arrays of shape (ny, nx) that replace the configuration's
+    initial depth, its base (the plane tilted by ``rules.base_slope``, which ``rules.phi`` sets)
+    and its obstacle mask (True = solid), for geometry made in Python.
+    """
     ny, nx = config.grid.ny, config.grid.nx
-    solid = obstacle_mask(config)
-    base = tilted_base(ny, nx, config.rules.base_slope)
-    if config.initial.kind.value == "file":
+    shape = (ny, nx)
+    solid = obstacle_mask(config) if solid is None else _array(solid, "solid", shape, bool)
+    base = tilted_base(ny, nx, config.rules.base_slope) if base is None else _array(base, "base", shape, float)
+    if depth is not None:
+        depth = _array(depth, "depth", shape, float)
+        if (depth < 0).any():
+            raise ConfigError("depth holds negative values")
+        depth = np.where(solid, 0.0, depth)
+    elif config.initial.kind.value == "file":
         depth = _load_depth(config, solid)
     else:
         depth = initial_depth(config, solid)
@@ -47,12 +72,17 @@ def _load_depth(config: Config, solid) -> np.ndarray:
 class Model:
     """The automaton: ``config`` + ``state`` + ``step``.
 
+    ``depth``, ``base``, ``solid`` (NumPy arrays, shape (ny, nx)): geometry made in Python,
+    in place of the configuration's initial depth, tilted base and obstacle mask
+    (:func:`build_state`).
+
     >>> m = Model(load_config("fig2"))          # doctest: +SKIP
     >>> m.step(100); m.state.budget().error      # doctest: +SKIP
     0
     """
 
-    def __init__(self, config: Config | None = None, *, state: State | None = None, kernel: str = "compiled"):
+    def __init__(self, config: Config | None = None, *, state: State | None = None, kernel: str = "compiled",
+                 depth=None, base=None, solid=None):
         config = config if config is not None else load_config()
         if config.rules.phi > 0:
             from chuteflow.inclination import resolve_incline
@@ -63,7 +93,7 @@ class Model:
             raise ConfigError(f"kernel = '{kernel}' is not allowed: expected one of {', '.join(KERNELS)}")
         self.kernel = kernel
         self.params = StepParams.from_config(self.config)
-        self.state = state if state is not None else build_state(self.config)
+        self.state = state if state is not None else build_state(self.config, depth=depth, base=base, solid=solid)
         if self.state.shape != (self.config.grid.ny, self.config.grid.nx):
             raise StateError(f"state shape {self.state.shape} does not match the grid (ny, nx) = ({self.config.grid.ny}, {self.config.grid.nx})")
         self._packed = self.params.packed()

@@ -113,15 +113,18 @@ class Simulation:
         What to simulate: a configuration, a scenario name or TOML path, or a ready model.
     state : State, optional
         Start from this state (e.g. a checkpoint) instead of the configuration's initial one.
+    depth, base, solid : NumPy arrays of shape (ny, nx), optional
+        The initial depth, the fixed base and the obstacle mask (True = solid), made in Python,
+        in place of what the configuration describes (``examples/06_numpy_geometry.py``).
     """
 
     def __init__(self, config: Config | Model | str | None = None, *, state: State | None = None,
-                 kernel: str = "compiled"):
+                 kernel: str = "compiled", depth=None, base=None, solid=None):
         if isinstance(config, Model):
             self.model = config
         else:
             cfg = config if isinstance(config, Config) else load_config(config)
-            self.model = Model(cfg, state=state, kernel=kernel)
+            self.model = Model(cfg, state=state, kernel=kernel, depth=depth, base=base, solid=solid)
         self.clock = Clock(self.model)
         self.writers: dict[str, _Entry] = {}
         self.callbacks: dict[str, _Entry] = {}

@@ -22,8 +22,10 @@ app = typer.Typer(
     add_completion=False,
     pretty_exceptions_enable=False,
     context_settings={"help_option_names": ["-h", "--help"]},
+    # click's plain help: a flag reads as a flag (--overwrite), not as "--overwrite <bool>"
+    rich_markup_mode=None,
 )
-config_app = typer.Typer(help="Show or validate a configuration.", no_args_is_help=True)
+config_app = typer.Typer(help="Show or validate a configuration.", no_args_is_help=True, rich_markup_mode=None)
 app.add_typer(config_app, name="config")
 
 _STATE = {"debug": False}
@@ -31,8 +33,18 @@ _STATE = {"debug": False}
 SetOpt = typer.Option(None, "--set", help="override a parameter: section.key=value (repeatable)")
 
 
+def _version(value: bool) -> None:
+    if value:
+        from chuteflow import __version__
+
+        typer.echo(f"chuteflow {__version__}")
+        raise typer.Exit()
+
+
 @app.callback()
-def _root(debug: bool = typer.Option(False, "--debug", help="show tracebacks for errors"),
+def _root(version: bool = typer.Option(False, "--version", help="print the version and exit", is_eager=True,
+                                       callback=_version),
+          debug: bool = typer.Option(False, "--debug", help="show tracebacks for errors"),
           quiet: bool = typer.Option(False, "--quiet", "-q", help="no progress bar, only warnings and errors"),
           log_level: str = typer.Option("WARNING", "--log-level", help="DEBUG, INFO, WARNING or ERROR")):
     _STATE["debug"] = debug
@@ -118,7 +130,7 @@ def config_validate(config: str = typer.Argument(..., help="TOML file or scenari
 
     cfg = resolve_config(config, sets)
     build_state(cfg)
-    typer.echo(f"ok: '{config}' is a valid configuration ({cfg.grid.ny}x{cfg.grid.nx}, {cfg.run.steps} steps)")
+    typer.echo(f"ok: '{config}' is a valid configuration ({cfg.grid.nx} x {cfg.grid.ny}, {cfg.run.steps} steps)")
 
 
 # verbs implemented in their own modules register themselves on ``app`` when imported

@@ -119,12 +119,28 @@ def _split(text: str):
     return key.strip(), parse_value(value.strip())
 
 
+#: configuration keys that name files: a relative path is relative to the configuration file
+FILE_KEYS = (("obstacle", "mask_file"), ("initial", "file"))
+
+
+def _files_beside(data: dict, folder: Path) -> dict:
+    """``data`` with the relative file paths of :data:`FILE_KEYS` made relative to ``folder``
+    (the configuration file's folder), so a run works from any working directory."""
+    for section, key in FILE_KEYS:
+        value = data.get(section, {}).get(key) if isinstance(data.get(section), dict) else None
+        if isinstance(value, str) and value and not Path(value).expanduser().is_absolute():
+            data[section] = {**data[section], key: str(folder / Path(value).expanduser())}
+    return data
+
+
 def load_config(source: str | Path | Mapping[str, Any] | Config | None = None, *,
                 overrides: Iterable[str] | Mapping[str, Any] = ()) -> Config:
     """A :class:`Config` from a TOML path, a scenario name, a mapping or a Config, plus overrides.
 
     A string that names no existing file but a registered scenario (``chuteflow scenarios``)
-    loads that scenario.
+    loads that scenario. Files a TOML file names (``obstacle.mask_file``, ``initial.file``) are
+    relative to that file's folder; an override (``--set``) names them relative to the working
+    directory.
     """
     if source is None:
         data: dict = {}
@@ -137,7 +153,7 @@ def load_config(source: str | Path | Mapping[str, Any] | Config | None = None, *
     else:
         path = Path(source)
         if path.exists() or str(source).endswith(".toml"):
-            data = read_toml(path)
+            data = _files_beside(read_toml(path), path.parent)
         else:
             from chuteflow.scenarios import scenario_dict  # scenarios build on config
             data = scenario_dict(str(source))

@@ -72,7 +72,7 @@ def config_rows(config) -> list[tuple[str, str]]:
             extras.append(f"{edge}={getattr(b, edge):g}")
     o = config.obstacle
     obstacle = o.kind.value if o.kind.value == "none" else (
-        f"{o.kind.value} at ({o.center_x:g} nx, {o.center_y:g} ny), {o.length}x{o.width} cells")
+        f"{o.kind.value} at ({o.center_x:g} nx, {o.center_y:g} ny), {o.length} x {o.width} cells")
     return [
         ("grid", _esc(f"ny={config.grid.ny} (streamwise) x nx={config.grid.nx} (cross-stream)")),
         ("rules", _esc(_rules_line(config))),

@@ -420,6 +420,6 @@ def snapshot_figure(source, kind: str = "relief", *, time: int | None = None, **
                                title=options.pop("title", f"{name}slopes, step {step}"), **options)
     # profiles
     if "vx" not in f or "vy" not in f:
-        raise ChuteflowError("the run has no velocity memory (vx, vy); run it with --set run.velocity=true")
+        raise ChuteflowError("the run has no velocity memory (vx, vy); write it with run.velocity = true")
     return velocity_profiles(None, f["vx"], f["vy"], solid=f["solid"], depth=f["depth"],
                              title=options.pop("title", f"{name}velocity profiles, step {step}"), **options)

@@ -9,7 +9,7 @@ from chuteflow.scenarios import register
 # Fig. 2: relaxation of a random surface to the angle of repose.
 register(
     "fig2", figure="2", base="periodic",
-    description="Fig. 2: 50x50 periodic, 5 random Fourier modes in X and Y relax to the angle of repose",
+    description="Fig. 2: 50 x 50 periodic, 5 random Fourier modes in X and Y relax to the angle of repose",
     rules={"alpha": 0.01, "beta": 0.2, "delta": 0.01, "nu": 1.0},
     initial={"kind": "fourier", "fourier_modes": 5, "fourier_amplitude": 10.0, "depth": 50.0},
     run={"steps": 3000},
@@ -31,7 +31,7 @@ for _tag, _g0, _what in (("a", 1.0, "smooth steady flow"), ("b", 3.0, "small nea
 # Fig. 4: flow past a triangular wedge on the chute at phi = 1.09.
 register(
     "fig4", figure="4", base="chute",
-    description="Fig. 4: 200x200 chute, wedge at the centre, phi 1.09: a bow shock detached from the wedge",
+    description="Fig. 4 setup: 200 x 200 chute at phi 1.09 with a wedge at the centre (the paper sees a detached bow shock; see reproduction.md)",
     grid={"nx": 200, "ny": 200},
     # solid_landing: walk_back and deflect give the same Fig. 4 (docs/reproduction.md); the default stays.
     # solid_neighbour: 'surface' does not reproduce Fig. 4 either (with deflect the face drains the flow,
@@ -44,6 +44,6 @@ register(
 # section 3.1.2: a pyramid (square footprint, corner upstream) in the same flow.
 register(
     "fig4_pyramid", figure="4", base="fig4",
-    description="section 3.1.2: the Fig. 4 chute with a pyramid instead of the wedge (Gray-like shocks)",
+    description="section 3.1.2 setup: the Fig. 4 chute with a pyramid instead of the wedge",
     obstacle={"kind": "pyramid", "length": 30, "width": 30},
 )

@@ -27,7 +27,7 @@ register(
 # Fig. 5c: the velocity profiles, on a 75 x 75 chute for 2000 steps, averaged over the last 500.
 register(
     "fig5c", figure="5", base="fig5b",
-    description="Fig. 5c: velocity profiles across the stripes, 75x75, 2000 steps (average over the last 500)",
+    description="Fig. 5c: velocity profiles across the stripes, 75 x 75, 2000 steps (average over the last 500)",
     grid={"nx": 75, "ny": 75},
     run={"steps": 2000},
 )
@@ -73,7 +73,7 @@ register(
 # too and give no lattice either (docs/reproduction.md, Fig. 8).
 register(
     "fig8", figure="8", base="fig6",
-    description="Fig. 8: the notched no-slip chute of Fig. 6 on 75x75 at phi 1.16, no diffusion: 'scales'",
+    description="Fig. 8 setup: the notched no-slip chute of Fig. 6 on 75 x 75 at phi 1.16, no diffusion (the paper sees 'scales'; see reproduction.md)",
     grid={"nx": 75, "ny": 75},
     rules={"phi": 1.16},
     initial={"notch_length": 10},

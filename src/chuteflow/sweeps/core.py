@@ -36,7 +36,7 @@ def _fields(fields) -> tuple[str, ...]:
     out = tuple(dict.fromkeys(fields))
     bad = [f for f in out if f not in FIELDS]
     if bad:
-        raise ConfigError(f"--fields {','.join(bad)}: unknown field; choose from {', '.join(FIELDS)}")
+        raise ConfigError(f"fields {','.join(bad)}: unknown field; choose from {', '.join(FIELDS)}")
     return out
 
 
@@ -60,7 +60,7 @@ def sweep(config=None, vary: Mapping[str, Any] | Iterable[str] | None = None, *,
     spec.validate()
     fields = _fields(fields)
     if fields and any(a.key.startswith("grid.") for a in spec.axes):
-        raise ConfigError("final fields cannot be stored when the grid size is varied; drop --fields")
+        raise ConfigError("final fields cannot be stored when the grid size is varied; store no fields")
     ms, unavailable = resolve_measures(measures, spec.base)
     for name, why in unavailable.items():
         warnings.warn(f"measure '{name}' skipped: {why}", SweepWarning, stacklevel=2)

@@ -86,7 +86,7 @@ class LocalExecutor(Executor):
             except AttributeError:  # pragma: no cover - not Linux
                 workers = os.cpu_count() or 1
         if workers < 1:
-            raise ChuteflowError(f"--workers {workers}: at least one worker is needed")
+            raise ChuteflowError(f"workers {workers}: at least one worker is needed")
         self.workers = int(workers)
         self.concurrency = self.workers
         self.max_attempts = max_attempts
@@ -171,7 +171,7 @@ class DaskExecutor(Executor):
         try:
             import distributed
         except ImportError:  # pragma: no cover - a dependency
-            raise ChuteflowError("--scheduler needs the 'distributed' package (pip install 'dask[distributed]')") from None
+            raise ChuteflowError("a scheduler address needs the 'distributed' package (pip install 'dask[distributed]')") from None
         self._own = client is None
         if client is None:
             try:

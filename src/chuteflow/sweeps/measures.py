@@ -234,7 +234,7 @@ def parse_measure(text: str) -> tuple[str, dict]:
     opts = {}
     for item in filter(None, (s.strip() for s in rest.split(","))):
         if "=" not in item:
-            raise ConfigError(f"--measure {text}: an option must look like key=value")
+            raise ConfigError(f"measure {text}: an option must look like key=value")
         k, _, v = item.partition("=")
         opts[k.strip()] = parse_value(v.strip())
     return name.strip(), opts

@@ -67,7 +67,7 @@ def _select(ds, sel: Mapping | None, x: str | None, y: str | None, measure: str)
         picks = {}
         for k, v in sel.items():
             if k not in ds.dims:
-                raise ChuteflowError(f"--sel {k}: not a dimension of the store ({', '.join(dims)})")
+                raise ChuteflowError(f"sel {k}: not a dimension of the store ({', '.join(dims)})")
             picks[k] = v
         exact = {k: v for k, v in picks.items() if ds[k].dtype.kind not in "f"}
         near = {k: v for k, v in picks.items() if k not in exact}
@@ -78,18 +78,18 @@ def _select(ds, sel: Mapping | None, x: str | None, y: str | None, measure: str)
         dims = [d for d in ds[measure].dims]
     keys = [d for d in dims if d != "seed"]
     if x is not None and x not in keys:
-        raise ChuteflowError(f"--x {x}: not a varied key of the store ({', '.join(keys) or 'none left'})")
+        raise ChuteflowError(f"x {x}: not a varied key of the store ({', '.join(keys) or 'none left'})")
     if y is not None and y not in keys:
-        raise ChuteflowError(f"--y {y}: not a varied key of the store ({', '.join(keys) or 'none left'})")
+        raise ChuteflowError(f"y {y}: not a varied key of the store ({', '.join(keys) or 'none left'})")
     x = x or next((k for k in keys if k != y), None)
     rest = [k for k in keys if k not in (x, y)]
     if y is None and len(rest) == 1:
         y, rest = rest[0], []
     if rest:
-        raise ChuteflowError(f"the store varies {', '.join(keys)}: choose --x/--y and fix the others with "
-                             f"--sel KEY=VALUE (e.g. --sel {rest[0]}={ds[rest[0]].values[0]})")
+        raise ChuteflowError(f"the store varies {', '.join(keys)}: choose x and y and fix the others with "
+                             f"sel KEY=VALUE (e.g. {rest[0]}={ds[rest[0]].values[0]})")
     if x is None:
-        raise ChuteflowError("nothing is left to draw against: every varied key is fixed by --sel")
+        raise ChuteflowError("nothing is left to draw against: every varied key is fixed by sel")
     return ds, x, y
 
 
@@ -111,7 +111,7 @@ def plot_sweep(source, out=None, *, measure: str | None = None, x: str | None = 
         raise ChuteflowError("not a sweep dataset (no 'status' variable)")
     measure = measure or choose_measure(ds)
     if measure not in ds.data_vars or measure in _NOT_MEASURES:
-        raise ChuteflowError(f"--measure {measure}: not a measure of the store; measures: {', '.join(sweep_measures(ds))}")
+        raise ChuteflowError(f"measure {measure}: not a measure of the store; measures: {', '.join(sweep_measures(ds))}")
     ds, x, y = _select(ds, sel, x, y, measure)
     da = ds[measure]
     if da.dtype.kind in "OUT" or measure in _PREFERRED:

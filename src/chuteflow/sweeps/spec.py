@@ -34,7 +34,7 @@ from chuteflow.errors import ConfigError
 MAX_POINTS = 1_000_000
 SEED_DIM = "seed"
 #: keys that cannot be varied (the seed has its own mechanism, ``seeds=N``)
-FORBIDDEN = {"run.seed": "vary the seed with --seeds N (each point's run.seed is derived from the sweep seed)"}
+FORBIDDEN = {"run.seed": "vary the seed with the seeds option (N replicas; each point's run.seed is derived from the sweep seed)"}
 
 
 @dataclass(frozen=True)
@@ -59,15 +59,15 @@ def _field_kind(key: str) -> tuple[str, type | None]:
     """(kind, enum class) of a declared parameter ``section.name``; ConfigError if unknown."""
     parts = key.split(".")
     if len(parts) != 2 or not all(parts):
-        raise ConfigError(f"--vary key '{key}' must look like section.key (sections: {', '.join(SECTIONS)})")
+        raise ConfigError(f"vary key '{key}' must look like section.key (sections: {', '.join(SECTIONS)})")
     section, name = parts
     if section not in SECTIONS:
-        raise ConfigError(f"--vary key '{key}': no section [{section}]; sections: {', '.join(SECTIONS)}")
+        raise ConfigError(f"vary key '{key}': no section [{section}]; sections: {', '.join(SECTIONS)}")
     fields = SECTIONS[section].model_fields
     if name not in fields:
-        raise ConfigError(f"--vary key '{key}' is unknown; allowed keys in [{section}]: {', '.join(fields)}")
+        raise ConfigError(f"vary key '{key}' is unknown; allowed keys in [{section}]: {', '.join(fields)}")
     if key in FORBIDDEN:
-        raise ConfigError(f"--vary {key}: {FORBIDDEN[key]}")
+        raise ConfigError(f"vary {key}: {FORBIDDEN[key]}")
     ann = fields[name].annotation
     if isinstance(ann, type) and issubclass(ann, enum.Enum):
         return "str", ann
@@ -80,7 +80,7 @@ def _field_kind(key: str) -> tuple[str, type | None]:
     if ann is str:
         return "str", None
     origin = typing.get_origin(ann)
-    raise ConfigError(f"--vary {key}: parameters of type {getattr(origin, '__name__', ann)} cannot be varied "
+    raise ConfigError(f"vary {key}: parameters of type {getattr(origin, '__name__', ann)} cannot be varied "
                       "(only numbers, booleans, strings and choices)")
 
 
@@ -88,30 +88,30 @@ def _decimal(text: str, key: str) -> Decimal:
     try:
         d = Decimal(text.strip())
     except InvalidOperation:
-        raise ConfigError(f"--vary {key}: '{text}' in the range is not a number") from None
+        raise ConfigError(f"vary {key}: '{text}' in the range is not a number") from None
     if not d.is_finite():
-        raise ConfigError(f"--vary {key}: '{text}' in the range is not a finite number")
+        raise ConfigError(f"vary {key}: '{text}' in the range is not a finite number")
     return d
 
 
 def _range(key: str, text: str, kind: str) -> list:
     parts = text.split(":")
     if len(parts) != 3:
-        raise ConfigError(f"--vary {key}={text}: a range is START:STOP:STEP (STOP included), e.g. 1.0:1.2:0.05")
+        raise ConfigError(f"vary {key}={text}: a range is START:STOP:STEP (STOP included), e.g. 1.0:1.2:0.05")
     if kind not in ("float", "int"):
-        raise ConfigError(f"--vary {key}={text}: a range needs a numeric parameter; {key} is a {kind}: give a list a,b,c")
+        raise ConfigError(f"vary {key}={text}: a range needs a numeric parameter; {key} is a {kind}: give a list a,b,c")
     start, stop, step = (_decimal(p, key) for p in parts)
     if step == 0:
-        raise ConfigError(f"--vary {key}={text}: STEP must not be 0")
+        raise ConfigError(f"vary {key}={text}: STEP must not be 0")
     if (stop - start) * step < 0:
-        raise ConfigError(f"--vary {key}={text}: STEP {parts[2]} goes away from STOP {parts[1]}")
+        raise ConfigError(f"vary {key}={text}: STEP {parts[2]} goes away from STOP {parts[1]}")
     n = int((stop - start) / step)  # exact decimal division, truncated toward zero
     if n + 1 > MAX_POINTS:
-        raise ConfigError(f"--vary {key}={text}: {n + 1} values is too many (at most {MAX_POINTS})")
+        raise ConfigError(f"vary {key}={text}: {n + 1} values is too many (at most {MAX_POINTS})")
     vals = [start + i * step for i in range(n + 1)]
     if kind == "int":
         if any(v != v.to_integral_value() for v in (start, step)):
-            raise ConfigError(f"--vary {key}={text}: {key} is an integer parameter: START and STEP must be integers")
+            raise ConfigError(f"vary {key}={text}: {key} is an integer parameter: START and STEP must be integers")
         return [int(v) for v in vals]
     return [float(v) for v in vals]
 
@@ -124,24 +124,24 @@ def _coerce(key: str, value: Any, kind: str, enum_cls: type | None):
             value = value.value
         allowed = [m.value for m in enum_cls]
         if value not in allowed:
-            raise ConfigError(f"--vary {key}: {value!r} is not allowed: expected one of {', '.join(map(str, allowed))}")
+            raise ConfigError(f"vary {key}: {value!r} is not allowed: expected one of {', '.join(map(str, allowed))}")
         return str(value)
     if kind == "float":
         if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"--vary {key}: {value!r} is not a number")
+            raise ConfigError(f"vary {key}: {value!r} is not a number")
         if not math.isfinite(float(value)):
-            raise ConfigError(f"--vary {key}: {value!r} is not a finite number")
+            raise ConfigError(f"vary {key}: {value!r} is not a finite number")
         return float(value)
     if kind == "int":
         if isinstance(value, bool) or not isinstance(value, (int, float)) or float(value) != int(value):
-            raise ConfigError(f"--vary {key}: {value!r} is not an integer ({key} is an integer parameter)")
+            raise ConfigError(f"vary {key}: {value!r} is not an integer ({key} is an integer parameter)")
         return int(value)
     if kind == "bool":
         if isinstance(value, bool):
             return value
         if isinstance(value, (int, str)) and str(value).lower() in ("1", "0", "yes", "no", "on", "off", "true", "false"):
             return str(value).lower() in ("1", "yes", "on", "true")
-        raise ConfigError(f"--vary {key}: {value!r} is not a boolean (true or false)")
+        raise ConfigError(f"vary {key}: {value!r} is not a boolean (true or false)")
     return str(value)
 
 
@@ -153,7 +153,7 @@ def make_axis(key: str, spec: Any) -> Axis:
     if isinstance(spec, str):
         text = spec.strip()
         if not text:
-            raise ConfigError(f"--vary {key}: no values given")
+            raise ConfigError(f"vary {key}: no values given")
         if ":" in text and kind in ("float", "int"):
             values = _range(key, text, kind)
         else:
@@ -163,12 +163,12 @@ def make_axis(key: str, spec: Any) -> Axis:
         seq = list(np.asarray(spec).ravel()) if isinstance(spec, np.ndarray) else (
             list(spec) if isinstance(spec, (list, tuple, range)) else [spec])
         if not seq:
-            raise ConfigError(f"--vary {key}: no values given")
+            raise ConfigError(f"vary {key}: no values given")
         values = [_coerce(key, v, kind, enum_cls) for v in seq]
         text = ",".join(_canonical(v) for v in values)
     if len(set(values)) != len(values):
         dup = next(v for v in values if values.count(v) > 1)
-        raise ConfigError(f"--vary {key}: the value {dup!r} is given twice")
+        raise ConfigError(f"vary {key}: the value {dup!r} is given twice")
     return Axis(key, tuple(values), kind, text)
 
 
@@ -181,15 +181,15 @@ def parse_vary(items: Iterable[str] | Mapping[str, Any]) -> list[Axis]:
         pairs = []
         for item in items:
             if "=" not in item:
-                raise ConfigError(f"--vary '{item}' must look like KEY=START:STOP:STEP or KEY=v1,v2,...")
+                raise ConfigError(f"vary item '{item}' must look like KEY=START:STOP:STEP or KEY=v1,v2,...")
             k, _, v = item.partition("=")
             pairs.append((k.strip(), v))
     for k, v in pairs:
         if any(a.key == k for a in axes):
-            raise ConfigError(f"--vary {k} is given twice")
+            raise ConfigError(f"vary key {k} is given twice")
         axes.append(make_axis(k, v))
     if not axes:
-        raise ConfigError("a sweep needs at least one --vary KEY=...")
+        raise ConfigError("a sweep needs at least one varied key (KEY=...)")
     return axes
 
 
@@ -244,10 +244,10 @@ class SweepSpec:
         base = load_config(config, overrides=overrides)
         axes = tuple(parse_vary(vary))
         if seeds is not None and (isinstance(seeds, bool) or int(seeds) < 1):
-            raise ConfigError(f"--seeds {seeds}: the number of seeds must be >= 1")
+            raise ConfigError(f"seeds {seeds}: the number of seeds must be >= 1")
         sweep_seed = base.run.seed if seed is None else int(seed)
         if not 0 <= sweep_seed < 2**63:
-            raise ConfigError(f"--seed {seed}: must be in 0 .. 2**63-1")
+            raise ConfigError(f"seed {seed}: must be in 0 .. 2**63-1")
         spec = cls(base, axes, None if seeds is None else int(seeds), sweep_seed, bool(common_seed))
         if spec.size > MAX_POINTS:
             raise ConfigError(f"the sweep has {spec.size} points: too many (at most {MAX_POINTS})")
