@@ -173,7 +173,9 @@ def main(argv=None) -> int:
     ap.add_argument("--rules", nargs="*", choices=sorted(RULES), help="rule sets (default: all)")
     ap.add_argument("--threads", type=int, nargs="*", default=[1, 2])
     ap.add_argument("--reps", type=int, default=3)
-    ap.add_argument("--json", type=Path, default=Path(__file__).with_name("results.json"))
+    # the default is not the tracked results.json: a run here never overwrites the published table
+    ap.add_argument("--json", type=Path, default=Path("bench-results.json"),
+                    help="where to write the results (default: ./bench-results.json)")
     ap.add_argument("--no-paper", action="store_true", help="skip the paper's largest case (310x200, 17,300 steps)")
     ap.add_argument("--target-rounds", type=int, default=None,
                     help="extra rounds, spread over the run, of the rows the targets use and of the "

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import html
 import json
 import os
 import platform
@@ -13,16 +12,35 @@ from pathlib import Path
 from chuteflow.reproduction.base import CaseResult
 
 
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
+
+
 def _atomic_write(path: Path, text: str) -> None:
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:
             f.write(text)
+        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a report is read like its PNGs
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):
             os.unlink(tmp)
         raise
+
+
+#: words of the measured values' keys, spelled out for a reader
+_WORDS = {"corr": "correlation", "len": "length", "lv": "2-D spectrum", "cv": "CV", "n": "number of",
+          "deg": "(deg)", "y": "along y", "x": "along x", "lam": "Lambda", "dist": "distance",
+          "frac": "fraction", "std": "std. dev."}
+
+
+def readable(key: str) -> str:
+    """A measured value's key for a reader: ``corr_len_y`` -> "correlation length along y"."""
+    words = [_WORDS.get(w, w) for w in str(key).split("_")]
+    return " ".join(words)
 
 
 def _fmt(v) -> str:
@@ -31,7 +49,7 @@ def _fmt(v) -> str:
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_fmt(x) for x in v) + "]"
     if isinstance(v, dict):
-        return ", ".join(f"{k}: {_fmt(x)}" for k, x in v.items())
+        return "; ".join(f"{readable(k)} {_fmt(x)}" for k, x in v.items())
     return str(v)
 
 
@@ -66,7 +84,8 @@ def write_report(results: list[CaseResult], out: Path, *, command: str, elapsed_
           "see `docs/reproduction.md` for calibration choices and differences from the paper.", ""]
     md += ["| figure | claim | paper | measured | holds |", "|---|---|---|---|---|"]
     for c in claims:
-        md.append(f"| {c['figure']} | {c['claim']} | {c['paper']} | {_fmt(c['measured'])} | {'yes' if c['holds'] else '**no**'} |")
+        cells = [c["figure"], c["claim"], str(c["paper"]), _fmt(c["measured"])]
+        md.append("| " + " | ".join(x.replace("|", "\\|") for x in cells) + f" | {'yes' if c['holds'] else '**no**'} |")
     md.append("")
     for r in results:
         md += [f"## Fig. {r.figure}: {r.title}", "", f"Run time {r.elapsed_s:.1f} s.", ""]
@@ -79,28 +98,16 @@ def write_report(results: list[CaseResult], out: Path, *, command: str, elapsed_
         for caption, img in r.images.items():
             rel = os.path.relpath(Path(img), out)
             md += [f"![{caption}]({rel})", f"*{caption}*", ""]
+    from markdown_it import MarkdownIt
+
+    # the HTML is the Markdown rendered (tables, emphasis, images): it carries the same text
+    page = MarkdownIt("commonmark", {"html": False}).enable("table").render("\n".join(md) + "\n")
+    page = page.replace("<td>**no**</td>", "<td class='no'>no</td>").replace("<td><strong>no</strong></td>", "<td class='no'>no</td>")
     body = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>chuteflow reproduction</title>",
             "<style>body{font-family:sans-serif;max-width:1100px;margin:2em auto;padding:0 1em}"
             "table{border-collapse:collapse}td,th{border:1px solid #ccc;padding:4px 8px;vertical-align:top}"
-            ".no{color:#b00;font-weight:bold}.yes{color:#070}img{max-width:100%;border:1px solid #eee}</style></head><body>",
-            "<h1>chuteflow reproduction of the paper's case studies</h1>",
-            f"<p>{html.escape(header)}. Command: <code>{html.escape(command)}</code>. Total time {elapsed_s:.1f} s"
-            + (" (fast, CI-sized runs)" if fast else "") + ".</p>",
-            f"<p><b>{held} of {len(claims)} claims hold.</b></p>",
-            "<table><tr><th>figure</th><th>claim</th><th>paper</th><th>measured</th><th>holds</th></tr>"]
-    for c in claims:
-        cls = "yes" if c["holds"] else "no"
-        body.append(f"<tr><td>{html.escape(c['figure'])}</td><td>{html.escape(c['claim'])}</td><td>{html.escape(str(c['paper']))}</td>"
-                    f"<td>{html.escape(_fmt(c['measured']))}</td><td class='{cls}'>{cls}</td></tr>")
-    body.append("</table>")
-    for r in results:
-        body.append(f"<h2>Fig. {html.escape(r.figure)}: {html.escape(r.title)}</h2><p>Run time {r.elapsed_s:.1f} s.</p>")
-        if r.notes:
-            body.append(f"<p>{html.escape(r.notes)}</p>")
-        for caption, img in r.images.items():
-            rel = os.path.relpath(Path(img), out)
-            body.append(f"<figure><img src='{html.escape(rel)}' alt='{html.escape(caption)}'><figcaption>{html.escape(caption)}</figcaption></figure>")
-    body.append("</body></html>")
+            ".no{color:#b00;font-weight:bold}img{max-width:100%;border:1px solid #eee}</style></head><body>",
+            page, "</body></html>"]
     paths = {"report.md": out / "report.md", "report.html": out / "report.html", "results.json": out / "results.json"}
     _atomic_write(paths["results.json"], json.dumps(_json_safe(claims), indent=2) + "\n")
     _atomic_write(paths["report.md"], "\n".join(md) + "\n")

@@ -24,6 +24,7 @@ finished point readable; a point whose status is not "done" is run again on rest
 from __future__ import annotations
 
 import json
+import warnings
 import shutil
 from pathlib import Path
 from typing import Sequence
@@ -144,7 +145,11 @@ class SweepStore:
                         coords={k: xr.Variable(*v) for k, v in coords.items()}, attrs=attrs)
         path.parent.mkdir(parents=True, exist_ok=True)
         try:
-            ds.to_zarr(str(path), mode="w", encoding=encoding, compute=False, consolidated=False, zarr_format=3)
+            # consolidated: xr.open_zarr(store) then opens it without a warning; the metadata
+            # never changes after this (points write chunks only), so it stays consistent
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="Consolidated metadata is currently not part")
+                ds.to_zarr(str(path), mode="w", encoding=encoding, compute=False, consolidated=True, zarr_format=3)
         except OSError as exc:
             raise OutputError(f"cannot write the sweep store '{path}': {exc}") from None
 
