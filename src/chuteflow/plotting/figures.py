@@ -97,8 +97,12 @@ def _title(ax, title, default):
 
 def relief(ax, height=None, *, solid=None, azdeg: float = 315.0, altdeg: float = 45.0,
            vert_exag: float = 1.0, cmap="gist_earth", blend_mode: str = "soft", detrend: bool = False,
-           colorbar: bool = True, title: str | None = None, figsize=(6.0, 5.0)) -> Figure:
+           colorbar: bool = True, title: str | None = None, figsize=(6.0, 5.0), vmin=None, vmax=None,
+           label: str | None = None) -> Figure:
     """Shaded relief of a surface: ``matplotlib.colors.LightSource`` hillshade over a colour map.
+
+    ``vmin``/``vmax``: the colour scale (default: the open cells' range; give several panels
+    one scale to compare them); ``label``: the colour bar's label.
 
     Parameters
     ----------
@@ -121,7 +125,8 @@ def relief(ax, height=None, *, solid=None, azdeg: float = 315.0, altdeg: float =
     fig, ax = _figure(ax, figsize=figsize)
     zs = _fill_solid(z, sol)
     open_vals = z[~sol] if (~sol).any() else z.ravel()
-    lo, hi = float(np.min(open_vals)), float(np.max(open_vals))
+    lo = float(np.min(open_vals)) if vmin is None else float(vmin)
+    hi = float(np.max(open_vals)) if vmax is None else float(vmax)
     if hi <= lo:
         hi = lo + 1.0
     norm = Normalize(lo, hi)
@@ -139,7 +144,7 @@ def relief(ax, height=None, *, solid=None, azdeg: float = 315.0, altdeg: float =
         from matplotlib.cm import ScalarMappable
 
         fig.colorbar(ScalarMappable(norm=norm, cmap=cm), ax=ax, shrink=0.85,
-                     label="height - plane (h.u.)" if detrend else "height (h.u.)")
+                     label=label or ("height - plane (h.u.)" if detrend else "height (h.u.)"))
     _title(ax, title, "shaded relief")
     return fig
 
@@ -147,7 +152,7 @@ def relief(ax, height=None, *, solid=None, azdeg: float = 315.0, altdeg: float =
 def surface3d(ax, height=None, *, solid=None, stride: int | None = None, cmap="viridis",
               elev: float = 35.0, azim: float = -60.0, tilt: float = 0.0, z_aspect: float = 0.35,
               azdeg: float = 315.0, altdeg: float = 45.0, title: str | None = None,
-              figsize=(7.0, 5.5)) -> Figure:
+              figsize=(7.0, 5.5), colorbar: bool = True, label: str = "height (h.u.)") -> Figure:
     """3D view of a surface (mplot3d), hill-shaded, like the paper's surface figures.
 
     ``tilt`` adds an average inclination ``-tilt * y`` for the picture only (as in the paper's
@@ -181,7 +186,13 @@ def surface3d(ax, height=None, *, solid=None, stride: int | None = None, cmap="v
     ax.view_init(elev=elev, azim=azim)
     ax.set_xlabel("x (cells)")
     ax.set_ylabel("y (cells, downhill)")
-    ax.set_zlabel("height (h.u.)")
+    if colorbar:  # the colours are the heights: the bar reads them (and replaces the z label,
+        # which mplot3d places outside the figure on narrow panels)
+        from matplotlib.cm import ScalarMappable
+
+        fig.colorbar(ScalarMappable(norm=norm, cmap=cm), ax=ax, shrink=0.6, pad=0.08, label=label)
+    else:
+        ax.set_zlabel(label)
     ax.set_ylim(ny - 1, 0) if ny > 1 else None  # downhill away from the viewer's left
     _title(ax, title, "surface")
     return fig
@@ -319,6 +330,10 @@ def spacetime(ax, data=None, *, times=None, along: str = "y", solid=None, anomal
         t_edges = np.concatenate([[t[0] - 0.5 * (t[1] - t[0])], 0.5 * (t[1:] + t[:-1]), [t[-1] + 0.5 * (t[-1] - t[-2])]])
     else:
         t_edges = np.array([t[0] - 0.5, t[0] + 0.5])
+    # a record stands for the interval around its step, but a step count never runs negative:
+    # the first row is drawn from the first step (0) rather than half an interval before it
+    if t[0] >= 0:
+        t_edges[0] = max(t_edges[0], 0.0)
     p_edges = np.arange(npos + 1) - 0.5
     mesh = ax.pcolormesh(p_edges, t_edges, arr, cmap=cmap, shading="flat")
     ax.set_xlabel(_Y_LABEL if along == "y" else _X_LABEL)

@@ -27,7 +27,7 @@ def _save_png(fig, path: Path) -> Path:
 def _figure(ncols: int, size=(4.0, 3.6)):
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(size[0] * ncols, size[1]))
+    fig = Figure(figsize=(size[0] * ncols, size[1]), layout="constrained")  # labels never overlap
     return fig, [fig.add_subplot(1, ncols, k + 1) for k in range(ncols)]
 
 
@@ -241,8 +241,11 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         fig, axs = _figure(3, size=(5.2, 3.8))
+        # one colour scale for the three panels: the smooth flow reads as smooth beside the bumps
+        top = max(float(np.max(r[k]["depth"])) for k in "abc")
         for ax, k in zip(axs, "abc"):
-            relief(ax, r[k]["depth"], title=f"g0 = {r[k]['g0']:g}: depth (flow down)")
+            relief(ax, r[k]["depth"], vmin=0.0, vmax=top, label="depth (h.u.)",
+                   title=f"g0 = {r[k]['g0']:g}: depth (flow down)")
         images["Fig. 3: depth at the end of the runs (seed 0)"] = save_figure(fig, out / "fig3.png", dpi=80)
         fig, axs = _figure(3, size=(5.2, 3.8))
         for ax, k in zip(axs, "abc"):
@@ -476,17 +479,20 @@ def _fig4_images(out_dir: Path, m, mp, phi0, sweep_rows) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     images = {}
     fig, axs = _figure(2, size=(5.2, 4.4))
+    # one colour scale up to the deepest open cell of both runs: the deposit does not saturate
+    top = max(float(mm.state.depth()[~mm.state.solid].max()) for mm in (m, mp))
     for ax, (mm, what) in zip(axs, ((m, "wedge"), (mp, "pyramid"))):
         h0 = _h0(mm.config)
-        depth_map(ax, mm.state.depth(), solid=mm.state.solid, vmin=0, vmax=3 * h0, contours=[1.05 * h0, 2 * h0],
+        depth_map(ax, mm.state.depth(), solid=mm.state.solid, vmin=0, vmax=top, contours=[1.05 * h0, 2 * h0],
                   title=f"{what}, phi {phi0}, {mm.state.step} steps: depth\n(contours at 1.05 and 2 x inlet depth)")
     images["Fig. 4: depth past the wedge and the pyramid (obstacles black)"] = save_figure(fig, out / "fig4_depth.png", dpi=80)
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(11, 4.6))
+    fig = Figure(figsize=(12, 4.6), layout="constrained")
     for k, (mm, what) in enumerate(((m, "wedge"), (mp, "pyramid"))):
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")
-        surface3d(ax, mm.state.depth(), solid=mm.state.solid, title=f"{what}, phi {phi0}: depth surface (incline removed)")
+        surface3d(ax, mm.state.depth(), solid=mm.state.solid, label="depth (h.u.)",
+                  title=f"{what}, phi {phi0}: depth surface (incline removed)")
     images["Fig. 4: 3D view of the depth past the wedge and the pyramid (like the paper's Fig. 4b)"] = \
         save_figure(fig, out / "fig4_surface.png", dpi=80)
     fig = regime_diagram([r[0] for r in sweep_rows], [r[1] for r in sweep_rows], order=REGIMES4, xlabel="phi",

@@ -75,19 +75,19 @@ def _surface_image(path: Path, panels, *, suptitle="", view3d=None, vert_exag=1.
     from chuteflow.plotting import relief, save_figure, surface3d
 
     n = len(panels) + (1 if view3d is not None else 0)
-    fig = plt.figure(figsize=(3.8 * n, 4.4))
+    fig = plt.figure(figsize=(4.6 * n, 4.4), layout="constrained")
     for k, (title, a) in enumerate(panels):
         ax = fig.add_subplot(1, n, k + 1)
-        relief(ax, np.asarray(a, float), detrend=True, vert_exag=vert_exag, colorbar=False, title=title)
+        relief(ax, np.asarray(a, float), detrend=True, vert_exag=vert_exag, title=title,
+               label="depth - best-fit plane (h.u.)")
         ax.set_aspect("auto")
         ax.set_xlabel("x (cross-stream)")
         ax.set_ylabel("y (downstream)")
     if view3d is not None:
         ax = fig.add_subplot(1, n, n, projection="3d")
-        surface3d(ax, np.asarray(view3d[1], float), title=view3d[0])
+        surface3d(ax, np.asarray(view3d[1], float), title=view3d[0], label="depth (h.u.)")
     if suptitle:
         fig.suptitle(suptitle, fontsize=9)
-    fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     save_figure(fig, path, dpi=80)
     plt.close(fig)
@@ -286,20 +286,22 @@ def _profiles_image(path: Path, prof, vx, vy, ct):
 
     x = np.arange(prof.size)
     fig, ax = plt.subplots(3, 1, figsize=(6, 6), sharex=True)
-    ax[0].plot(x, prof, "k-")
-    ax[0].set_ylabel("depth")
-    ax[1].plot(x, vy, "b-")
+    ax[0].plot(x, prof, "k-", label="depth, averaged along y and in time")
+    ax[0].set_ylabel("depth (h.u.)")
+    ax[1].plot(x, vy, "b-", label="streamwise velocity v_y")
     ax[1].set_ylabel("v_y (cells/step)")
-    ax[2].plot(x, vx, "r-")
+    ax[2].plot(x, vx, "r-", label="cross-stream velocity v_x")
     ax[2].axhline(0, color="0.5", lw=0.5)
     ax[2].set_ylabel("v_x (cells/step)")
-    ax[2].set_xlabel("x (cross-stream)")
+    ax[2].set_xlabel("x (cross-stream, cells)")
     for a in ax:
-        for c in ct.crests:
-            a.axvline(c, color="g", lw=0.6)
-        for t in ct.troughs:
-            a.axvline(t, color="g", lw=0.6, ls="--")
-    fig.tight_layout()
+        for k, c in enumerate(ct.crests):
+            a.axvline(c, color="g", lw=0.6, label="stripe crest" if k == 0 else None)
+        for k, t in enumerate(ct.troughs):
+            a.axvline(t, color="g", lw=0.6, ls="--", label="stripe trough" if k == 0 else None)
+    h, lab = ax[0].get_legend_handles_labels()
+    fig.legend(h, lab, loc="upper center", ncol=3, fontsize=8, frameon=False)  # above the panels
+    fig.tight_layout(rect=(0, 0, 1, 0.95))
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=80)
     plt.close(fig)
