@@ -55,3 +55,35 @@ def test_active_rules_follow_the_configuration():
     names = {r.name for r in active_rules(load_config("fig5b"))}
     assert {"rough bottom", "diffusion", "viscosity", "inflow", "outflow", "tilted base"} <= names
     assert "rough bottom" not in {r.name for r in active_rules(load_config("fig5b", overrides=["rules.rough_bottom=false"]))}
+
+
+def _getting_started_commands() -> list[str]:
+    import re
+
+    text = (ROOT / "docs" / "getting-started.md").read_text(encoding="utf-8")
+    cmds = []
+    for block in re.findall(r"```bash\n(.*?)```", text, re.S):
+        for line in block.splitlines():
+            cmd = line.split("  #")[0].strip()
+            if cmd and not cmd.startswith(("python -m venv", "pip install")):  # the install is CI's own
+                cmds.append(cmd)
+    return cmds
+
+
+def test_getting_started_walks_to_an_obstacle_a_sweep_and_a_movie():
+    cmds = " ".join(_getting_started_commands())
+    for needle in ("obstacle.kind=", "chuteflow sweep", "--vary rules.phi", "chuteflow animate"):
+        assert needle in cmds, needle
+
+
+def test_getting_started_commands_run(tmp_path):
+    """Every command of docs/getting-started.md, in order, in an empty folder."""
+    import os
+    import subprocess
+
+    env = dict(os.environ, MPLBACKEND="Agg")
+    for cmd in _getting_started_commands():
+        r = subprocess.run(cmd, shell=True, cwd=tmp_path, capture_output=True, text=True, timeout=300, env=env)
+        assert r.returncode == 0, f"{cmd}\n{r.stderr[-1500:]}"
+    for made in ("fig2.nc", "fig2.png", "my_chute.toml", "mine.nc", "incline.zarr", "incline.png", "mine.mp4"):
+        assert (tmp_path / made).exists(), made
