@@ -393,8 +393,18 @@ def stall_inclination(config: Config) -> float:
 def resolve_incline(config: Config) -> Config:
     """``config`` with the inclination its ``rules.phi`` asks for: ``rules.base_slope`` (incline =
     "base") or ``rules.g0`` (incline = "body_force", so that g0 * g0_scale = phi * stopping).
-    Idempotent: the stall inclination does not depend on base_slope or g0."""
+    Idempotent: the stall inclination does not depend on base_slope or g0.
+
+    ``rules.angle_deg`` (with ``rules.stop_angle_deg``) is an inclination given as an angle: phi
+    is a ratio of inclinations (tangents) to the stopping one, so ``phi = tan(angle_deg) /
+    tan(stop_angle_deg)``; it is resolved to that phi first (docs/scenarios.md)."""
+    import math
+
     r = config.rules
+    if r.angle_deg > 0:
+        phi = math.tan(math.radians(r.angle_deg)) / math.tan(math.radians(r.stop_angle_deg))
+        r = r.model_copy(update={"phi": phi, "angle_deg": 0.0})
+        config = config.model_copy(update={"rules": r})
     if r.phi <= 0:
         return config
     s = r.phi * stall_inclination(config)

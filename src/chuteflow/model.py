@@ -84,7 +84,7 @@ class Model:
     def __init__(self, config: Config | None = None, *, state: State | None = None, kernel: str = "compiled",
                  depth=None, base=None, solid=None):
         config = config if config is not None else load_config()
-        if config.rules.phi > 0:
+        if config.rules.phi > 0 or config.rules.angle_deg > 0:
             from chuteflow.inclination import resolve_incline
 
             config = resolve_incline(config)

@@ -89,6 +89,17 @@ class RulesConfig(_Section):
     phi: float = _p(0.0, "chute inclination / measured stall inclination (2.6); > 0 sets base_slope (or g0) from the stall protocol", "1", ge=0.0, le=100.0)
     incline: Incline = _p(Incline.base, "what phi sets: the tilt of the 'base' or the 'body_force' g0", "")
     wall_friction: float = _p(0.0, "amount subtracted from the streamwise slope at 'wall_friction' wall cells (2.3)", "h.u./cell", ge=0.0, le=1.0e4)
+    angle_deg: float = _p(0.0, "the inclination as an angle, with stop_angle_deg: sets phi = tan(angle_deg) / tan(stop_angle_deg) (0: unused)", "deg", ge=0.0, lt=90.0)
+    stop_angle_deg: float = _p(0.0, "the angle at which the material being modelled stops flowing, the reference of angle_deg", "deg", ge=0.0, lt=90.0)
+
+    @model_validator(mode="after")
+    def _check_angle(self):
+        if self.angle_deg > 0 and not self.stop_angle_deg > 0:
+            raise ValueError("rules.angle_deg needs rules.stop_angle_deg (the material's stopping angle): "
+                             "phi = tan(angle_deg) / tan(stop_angle_deg)")
+        if self.angle_deg > 0 and self.phi > 0:
+            raise ValueError("give the inclination once: rules.phi or rules.angle_deg, not both")
+        return self
 
 
 class BoundaryConfig(_Section):
