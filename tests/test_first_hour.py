@@ -183,3 +183,150 @@ def test_mean_flow_is_one_measure_in_analyze_and_in_sweeps(tmp_path):
     assert flow["flux"][0] is None and flow["flux"][-1] > 0 and flow["source"] == "flux fields"
     assert float(ds["flow_flux"].values.ravel()[0]) == pytest.approx(flow["flux"][-1])
     assert float(ds["flow_speed"].values.ravel()[0]) == pytest.approx(flow["speed"][-1])
+
+
+# ----------------------------------------------------------------------------- everyday tasks
+
+def test_version_and_help_show_flags_as_flags(capsys):
+    from chuteflow import __version__
+
+    rc, out, _ = _cli(capsys, "--version")
+    assert rc == 0 and out.strip() == f"chuteflow {__version__}"
+    rc, out, _ = _cli(capsys, "run", "--help")
+    assert rc == 0 and "<bool>" not in out and "--overwrite" in out
+
+
+def test_files_in_a_configuration_resolve_beside_it(capsys, tmp_path, monkeypatch):
+    folder = tmp_path / "case"
+    folder.mkdir()
+    mask = np.zeros((20, 20), bool)
+    mask[8:12, 8:12] = True
+    np.save(folder / "mask.npy", mask)
+    np.save(folder / "depth.npy", np.full((20, 20), 3.0))
+    (folder / "c.toml").write_text('[grid]\nnx = 20\nny = 20\n[obstacle]\nkind = "mask"\nmask_file = "mask.npy"\n'
+                                   '[initial]\nkind = "file"\nfile = "depth.npy"\n[run]\nsteps = 5\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    rc, out, err = _cli(capsys, "-q", "run", folder / "c.toml", "--out", "r.nc")
+    assert rc == 0, err
+    from chuteflow.io import open_run
+
+    run = open_run(elsewhere / "r.nc")
+    assert run.data["solid"].values.sum() == 16
+
+
+def test_numpy_arrays_as_mask_base_and_depth():
+    import chuteflow
+    from chuteflow.errors import ConfigError
+
+    cfg = chuteflow.load_scenario("chute", overrides={"grid.nx": 16, "grid.ny": 24, "run.steps": 5})
+    solid = np.zeros((24, 16), bool)
+    solid[10:13, 6:9] = True
+    base = -0.5 * np.arange(24)[:, None] * np.ones((1, 16))
+    depth = np.full((24, 16), 4.0)
+    sim = chuteflow.Simulation(cfg, solid=solid, base=base, depth=depth)
+    assert (sim.state.solid == solid).all() and np.allclose(sim.state.depth()[~solid], 4.0)
+    sim.run()
+    assert sim.state.budget().error == 0
+    with pytest.raises(ConfigError, match="shape"):
+        chuteflow.Simulation(cfg, solid=np.zeros((3, 3), bool))
+
+
+def test_an_inclination_given_as_an_angle_is_phi():
+    import math
+
+    import chuteflow
+    from chuteflow.errors import ConfigError
+
+    a = chuteflow.Model(chuteflow.load_config("chute", overrides=["rules.angle_deg=33", "rules.stop_angle_deg=30"]))
+    phi = math.tan(math.radians(33)) / math.tan(math.radians(30))
+    b = chuteflow.Model(chuteflow.load_config("chute", overrides=[f"rules.phi={phi!r}"]))
+    assert a.config.rules.base_slope == pytest.approx(b.config.rules.base_slope) and a.config.rules.base_slope > 0
+    with pytest.raises(ConfigError):
+        chuteflow.load_config("chute", overrides=["rules.angle_deg=33"])
+
+
+def test_python_errors_name_options_not_cli_flags():
+    from chuteflow.errors import ConfigError
+    from chuteflow.sweeps.spec import parse_vary
+
+    for item in (["run.seed=1,2"], ["rules.phi"], ["rules.nope=1"]):
+        with pytest.raises(ConfigError) as exc:
+            parse_vary(item)
+        assert "--" not in str(exc.value)
+
+
+def test_scenarios_describe_setups_not_unreproduced_results(capsys):
+    rc, out, _ = _cli(capsys, "scenarios")
+    rows = {ln.split()[0]: ln for ln in out.splitlines()[1:]}
+    assert "bow shock detached" not in rows["fig4"] and "setup" in rows["fig4"]
+    assert "'scales'" not in rows["fig8"].split("(")[0]
+    assert "flat" in rows["chute"]
+
+
+# ----------------------------------------------------------------------------- reports, stores, benchmarks
+
+def test_report_html_carries_the_markdown_and_files_are_group_readable(tmp_path):
+    import os
+    import stat
+
+    from chuteflow.reproduction.base import CaseResult, Claim
+    from chuteflow.reproduction.report import write_report
+
+    claims = [Claim("9", "the *total* slope |s_X| + |s_Y| is cut", "<= 1/beta",
+                    {"corr_len_y": 2.5, "n_stripes": 3.0}, False, "holds if the cutoff is within 5%")]
+    paths = write_report([CaseResult("9", "test", claims, notes="a *note*")], tmp_path, command="x",
+                         elapsed_s=1.0, fast=True)
+    page = paths["report.html"].read_text()
+    assert "<em>total</em>" in page and "*total*" not in page
+    assert "holds if the cutoff is within 5%" in page      # the criterion, as in report.md
+    assert "correlation length along y" in page and "corr_len_y" not in page
+    assert "|s_X| + |s_Y|" in page                         # a pipe inside a table cell
+    for p in paths.values():
+        mode = stat.S_IMODE(os.stat(p).st_mode)
+        assert mode & stat.S_IRGRP, oct(mode)
+
+
+def test_sweep_store_opens_with_open_zarr_without_warnings(tmp_path):
+    import warnings
+
+    import xarray as xr
+
+    from chuteflow.sweeps import sweep
+
+    out = tmp_path / "s.zarr"
+    sweep("periodic", vary={"rules.delta": [0.0]}, overrides=["grid.nx=8", "grid.ny=8", "run.steps=5"],
+          measures=["mean_depth"], executor="serial", progress=False, out=out)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ds = xr.open_zarr(out)
+    assert "mean_depth" in ds
+
+
+def test_benchmarks_do_not_write_tracked_files_by_default():
+    import ast
+    from pathlib import Path
+
+    src = (Path(__file__).resolve().parents[1] / "benchmarks" / "bench_step.py").read_text()
+    assert 'with_name("results.json")' not in src and "bench-results.json" in src
+    tree = ast.parse((Path(__file__).resolve().parents[1] / "benchmarks" / "bench_animate.py").read_text())
+    assert any(isinstance(n, ast.Constant) and n.value == "bench-animate.json" for n in ast.walk(tree))
+
+
+def test_animate_renders_a_frame_per_snapshot_fast(tmp_path):
+    import chuteflow
+    from chuteflow.plotting import animate
+
+    cfg = chuteflow.load_scenario("fig3c", overrides={"grid.nx": 24, "grid.ny": 24, "run.steps": 40})
+    with chuteflow.Simulation(cfg) as sim:
+        sim.add_writer("o", chuteflow.DatasetWriter(tmp_path / "a.nc"), chuteflow.IterationInterval(2))
+        sim.run()
+    seen = []
+    animate(tmp_path / "a.nc", tmp_path / "a.mp4", kind="depth", progress=lambda d, t: seen.append((d, t)))
+    assert seen[-1] == (21, 21) and (tmp_path / "a.mp4").stat().st_size > 1000
+    import imageio_ffmpeg
+
+    frames = imageio_ffmpeg.read_frames(str(tmp_path / "a.mp4"))
+    meta = next(frames)
+    assert sum(1 for _ in frames) == 21 and meta["size"][0] % 2 == 0
