@@ -73,7 +73,8 @@ def test_run_analyze_plot_animate(capsys, tmp_path):
                         "--set", "run.output_every=5", "--set", "initial.kind='fourier'", "--set", "run.velocity=true")
     assert rc == 0, err
     assert "wrote" in out and "budget error 0" in out
-    assert err == ""  # no progress bar when stderr is not a terminal
+    # off a terminal, progress is plain lines (a quarter of the run each), no bar
+    assert [ln.split(": step ")[1].split()[0] for ln in err.splitlines()] == ["4/10", "6/10", "8/10", "10/10"]
     rc, out, err = _cli(capsys, "analyze", run, "--what", "slopes,roughness", "--json")
     assert rc == 0, err
     doc = json.loads(out)
