@@ -330,3 +330,14 @@ def test_animate_renders_a_frame_per_snapshot_fast(tmp_path):
     frames = imageio_ffmpeg.read_frames(str(tmp_path / "a.mp4"))
     meta = next(frames)
     assert sum(1 for _ in frames) == 21 and meta["size"][0] % 2 == 0
+
+
+def test_sweep_coordinates_are_python_identifiers(tmp_path):
+    from chuteflow.sweeps import open_sweep, sweep
+
+    ds = sweep("periodic", vary={"rules.delta": [0.0, 0.1], "grid.nx": [8]}, overrides=["grid.ny=8", "run.steps=5"],
+               measures=["mean_depth"], executor="serial", progress=False, out=tmp_path / "s.zarr")
+    for name in ds.dims:
+        assert str(name).isidentifier(), name
+    assert ds.rules_delta.attrs["key"] == "rules.delta"
+    assert float(open_sweep(tmp_path / "s.zarr").sel(rules_delta=0.1, grid_nx=8)["mean_depth"]) > 0

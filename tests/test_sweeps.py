@@ -115,7 +115,7 @@ def test_point_seeds_are_deterministic_distinct_and_order_free():
 
 def test_spec_points_dims_and_configs():
     spec = SweepSpec.build(base(), {"rules.delta": "0:0.2:0.1", "rules.alpha": "0.05,0.1"}, seeds=2, seed=11)
-    assert spec.dims == ("rules.delta", "rules.alpha", "seed") and spec.shape == (3, 2, 2) and spec.size == 12
+    assert spec.dims == ("rules_delta", "rules_alpha", "seed") and spec.shape == (3, 2, 2) and spec.size == 12
     pts = list(spec.points())
     assert pts[0].index == (0, 0, 0) and pts[-1].index == (2, 1, 1)
     cfg = spec.point_config(pts[5], threads=1)
@@ -158,9 +158,9 @@ def test_small_sweep_store_layout_and_values(tmp_path):
     ds = sweep(base(), {"rules.delta": "0:0.2:0.1", "rules.alpha": [0.05, 0.1]}, measures=MEASURES,
                fields=["depth", "solid"], out=out, executor="serial", seed=5)
     assert is_sweep_store(out) and not is_sweep_store(tmp_path)
-    assert ds["status"].dims == ("rules.delta", "rules.alpha")
-    assert ds["depth"].dims == ("rules.delta", "rules.alpha", "y", "x") and ds["depth"].dtype == np.float32
-    assert list(ds["rules.delta"].values) == [0.0, 0.1, 0.2]
+    assert ds["status"].dims == ("rules_delta", "rules_alpha")
+    assert ds["depth"].dims == ("rules_delta", "rules_alpha", "y", "x") and ds["depth"].dtype == np.float32
+    assert list(ds.rules_delta.values) == [0.0, 0.1, 0.2] and ds.rules_delta.attrs["key"] == "rules.delta"
     assert summary(ds) == {"done": 6, "failed": 0, "missing": 0}
     assert (ds["budget_error"] == 0).all() and (ds["error"] == "").all()
     assert ds["stalled"].dtype == bool and ds["mean_depth"].attrs["units"] == "h.u."
@@ -214,13 +214,13 @@ def test_a_failing_point_records_its_error_and_the_sweep_goes_on(tmp_path):
         ds = sweep(base(), {"initial.kind": ["fourier", "file"]}, measures=["mean_depth", "regime"],
                    out=tmp_path / "f.zarr", executor="serial")
     # the 'file' point cannot build its state; the 'fourier' point has no obstacle for 'regime'
-    err = dict(zip(ds["initial.kind"].values, ds["error"].values))
-    st = dict(zip(ds["initial.kind"].values, ds["status"].values))
+    err = dict(zip(ds["initial_kind"].values, ds["error"].values))
+    st = dict(zip(ds["initial_kind"].values, ds["status"].values))
     assert st == {"fourier": "failed", "file": "failed"}
     assert err["file"].startswith("ConfigError: initial.file is empty")
     assert err["fourier"].startswith("measure 'regime': ValueError")
-    assert np.isfinite(ds["mean_depth"].sel({"initial.kind": "fourier"}).item())  # computed measures kept
-    assert np.isnan(ds["mean_depth"].sel({"initial.kind": "file"}).item())
+    assert np.isfinite(ds["mean_depth"].sel(initial_kind="fourier").item())  # computed measures kept
+    assert np.isnan(ds["mean_depth"].sel(initial_kind="file").item())
 
 
 def test_resume_skips_finished_points(tmp_path):
@@ -351,7 +351,7 @@ def test_cli_sweep_and_sweep_plot(tmp_path, capsys):
     assert rc == 0
     assert "done 6" in capsys.readouterr().out
     ds = open_sweep(out)
-    assert ds["status"].dims == ("rules.delta", "seed") and int(json.loads(ds.attrs["base_config"])["run"]["steps"]) == 30
+    assert ds["status"].dims == ("rules_delta", "seed") and int(json.loads(ds.attrs["base_config"])["run"]["steps"]) == 30
     assert main(["sweep-plot", str(out), "--out", str(tmp_path / "p.png"), "-m", "stripe_wavelength"]) == 0
     assert (tmp_path / "p.png").stat().st_size > 1000
     assert main(["sweep", "periodic", "--vary", "rules.nope=1", "--out", str(tmp_path / "x.zarr")]) == 2

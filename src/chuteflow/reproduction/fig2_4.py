@@ -456,7 +456,7 @@ def _phi_sweep(phis, *, fast: bool, overrides, workers: int = 2):
                         executor="serial", progress=None), f"serial ({type(exc).__name__}: {exc})"
     rows = []
     for p in phis:
-        pt = ds.sel({"rules.phi": p}).isel(seed=0) if "seed" in ds.dims else ds.sel({"rules.phi": p})
+        pt = ds.sel(rules_phi=p).isel(seed=0) if "seed" in ds.dims else ds.sel(rules_phi=p)
         if str(pt["status"].values) != "done":
             rows.append((p, "failed", float("nan"), float("nan")))
             continue

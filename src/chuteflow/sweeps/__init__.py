@@ -12,7 +12,7 @@ Python API
                overrides={"run.steps": 3000},                     # applied to the base config
                seeds=None,                                        # N: a "seed" dim of N replicas
                out="phi.zarr")                                    # None: in memory (temporary store)
-    ds["regime"].sel({"rules.phi": 1.1}).item()                   # 'detached'
+    ds["regime"].sel(rules_phi=1.1).item()                        # 'detached'
     plot_sweep(ds, out="phi.png")                                 # wedge regime against phi
 
 Arguments of :func:`sweep`: ``config`` (TOML path, scenario name, dict or Config), ``vary``

@@ -62,6 +62,14 @@ def choose_measure(ds) -> str:
 
 
 def _select(ds, sel: Mapping | None, x: str | None, y: str | None, measure: str):
+    from chuteflow.sweeps.spec import dim_name
+
+    # a varied key may be named as given to vary (rules.phi) or as the store's dimension (rules_phi)
+    def dim(k):
+        return dim_name(k) if k is not None and k not in ds.dims and dim_name(k) in ds.dims else k
+
+    x, y = dim(x), dim(y)
+    sel = {dim(k): v for k, v in sel.items()} if sel else sel
     dims = [d for d in ds[measure].dims]
     if sel:
         picks = {}
@@ -132,6 +140,11 @@ def _order(da, labels) -> list[str]:
     return out
 
 
+def _key(ds, dim):
+    """The varied key a store dimension stands for (``rules_phi`` -> ``rules.phi``), for labels."""
+    return ds[dim].attrs.get("key", dim) if dim is not None and dim in ds.variables else dim
+
+
 def _categorical(ds, da, x, y, title, ax):
     da = da.transpose(*[d for d in (x, y, "seed") if d is not None and d in da.dims])
     st = ds["status"].transpose(*da.dims)
@@ -140,7 +153,7 @@ def _categorical(ds, da, x, y, title, ax):
     xs = ds[x].values
     second = y if y is not None else ("seed" if "seed" in da.dims else None)
     colors = dict(_SPECIAL)
-    ttl = title or f"{da.name} against {x}" + (f" and {y}" if y else "")
+    ttl = title or f"{da.name} against {_key(ds, x)}" + (f" and {_key(ds, y)}" if y else "")
     try:
         from chuteflow.plotting import regime_diagram
     except ImportError:  # pragma: no cover - the plotting package is optional here
@@ -158,10 +171,10 @@ def _categorical(ds, da, x, y, title, ax):
             ys = np.repeat(ys, n)
         labs = labels.ravel()
     if regime_diagram is not None:
-        fig = regime_diagram(vals, list(labs), ys=ys, ax=ax, order=order, colors=colors, xlabel=x,
-                             ylabel=second, title=ttl)
+        fig = regime_diagram(vals, list(labs), ys=ys, ax=ax, order=order, colors=colors, xlabel=_key(ds, x),
+                             ylabel=_key(ds, second), title=ttl)
     else:
-        fig = _own_categorical(vals, labs, ys, order, colors, x, second, ttl, ax)
+        fig = _own_categorical(vals, labs, ys, order, colors, _key(ds, x), _key(ds, second), ttl, ax)
     if second == "seed":
         (ax or fig.axes[0]).set_yticks(np.asarray(ds["seed"].values))
     return fig
@@ -224,7 +237,7 @@ def _numeric(ds, da, x, y, title, ax):
         if bad.any():
             ax.plot(xv[bad], np.zeros(bad.sum()), "x", color=_SPECIAL["failed"], label="failed / missing")
             ax.legend(frameon=False)
-        ax.set_xlabel(x)
+        ax.set_xlabel(_key(ds, x))
         ax.set_ylabel(label)
     else:
         other = [d for d in v.dims if d not in (x, y)]
@@ -233,13 +246,13 @@ def _numeric(ds, da, x, y, title, ax):
         yv = np.asarray(ys, float) if np.issubdtype(np.asarray(ys).dtype, np.number) else np.arange(len(ys))
         mesh = ax.pcolormesh(xv, yv, np.ma.masked_invalid(m.values), shading="nearest", cmap="viridis")
         fig.colorbar(mesh, ax=ax, label=label)
-        ax.set_xlabel(x)
-        ax.set_ylabel(y)
+        ax.set_xlabel(_key(ds, x))
+        ax.set_ylabel(_key(ds, y))
         if not np.issubdtype(np.asarray(ys).dtype, np.number):
             ax.set_yticks(yv, [str(s) for s in ys])
     if not numeric_x:
         ax.set_xticks(xv, [str(s) for s in xs])
-    ax.set_title(title or f"{da.name} against {x}" + (f" and {y}" if y else ""))
+    ax.set_title(title or f"{da.name} against {_key(ds, x)}" + (f" and {_key(ds, y)}" if y else ""))
     return fig
 
 

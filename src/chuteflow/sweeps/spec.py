@@ -50,9 +50,22 @@ class Axis:
     def __len__(self) -> int:
         return len(self.values)
 
+    @property
+    def dim(self) -> str:
+        """The store's dimension and coordinate for this key: ``rules.phi`` -> ``rules_phi``, a
+        Python identifier (``ds.rules_phi``, ``ds.sel(rules_phi=1.1)``). Unambiguous: no section
+        name holds an underscore."""
+        return dim_name(self.key)
+
     def coordinate(self) -> np.ndarray:
         dtype = {"float": np.float64, "int": np.int64, "bool": bool, "str": object}[self.kind]
         return np.array(list(self.values), dtype=dtype)
+
+
+def dim_name(key: str) -> str:
+    """The store dimension of a varied key (``rules.phi`` -> ``rules_phi``); a name that is
+    already a dimension is returned as it is."""
+    return key.replace(".", "_", 1)
 
 
 def _field_kind(key: str) -> tuple[str, type | None]:
@@ -255,7 +268,7 @@ class SweepSpec:
 
     @property
     def dims(self) -> tuple[str, ...]:
-        return tuple(a.key for a in self.axes) + ((SEED_DIM,) if self.seeds is not None else ())
+        return tuple(a.dim for a in self.axes) + ((SEED_DIM,) if self.seeds is not None else ())
 
     @property
     def shape(self) -> tuple[int, ...]:

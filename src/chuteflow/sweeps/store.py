@@ -2,9 +2,11 @@
 
 Layout (a Zarr v3 group, readable with ``xarray.open_zarr``)::
 
-    dims         the varied keys, in --vary order ("rules.phi", ...), then "seed" with --seeds N;
+    dims         the varied keys as identifiers, in --vary order ("rules_phi" for rules.phi, ...),
+                 then "seed" with --seeds N;
                  "y", "x" for final fields
-    coords       each varied key's values; seed = 0 .. N-1 (the replica, not run.seed)
+    coords       each varied key's values (attrs: ``key`` = "rules.phi"); seed = 0 .. N-1 (the
+                 replica, not run.seed)
     <measure>    one variable per measure, dims = the sweep's dims; float (NaN: not measured),
                  int (-1), bool, or str ("")
     status       "done", "failed" or "missing" per point
@@ -33,7 +35,7 @@ import numpy as np
 
 from chuteflow.errors import ChuteflowError, OutputError
 
-LAYOUT = 1
+LAYOUT = 2  # 2: dimensions named as identifiers (rules_phi), the key in their attrs
 MARK = "chuteflow_sweep"
 FIELDS = ("depth", "surface", "solid")
 STATUS = ("missing", "done", "failed")
@@ -103,7 +105,7 @@ class SweepStore:
 
         dims, shape = spec.dims, spec.shape
         nd = len(dims)
-        coords = {a.key: (a.key, a.coordinate(), {"long_name": a.key, "vary": a.text}) for a in spec.axes}
+        coords = {a.dim: (a.dim, a.coordinate(), {"long_name": a.key, "key": a.key, "vary": a.text}) for a in spec.axes}
         if spec.seeds is not None:
             coords["seed"] = ("seed", np.arange(spec.seeds), {"long_name": "replica (run.seed is derived from it)"})
         seeds = np.array([p.seed for p in spec.points()], dtype=np.int64).reshape(shape)
