@@ -119,7 +119,7 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     else:
         cfg_note = ""
     return CaseResult("2", "Angle of repose (Fig. 2)", claims, images,
-                      notes=f"{cfg.grid.nx}x{cfg.grid.ny}, {cfg.run.steps} steps, beta={beta}, alpha={cfg.rules.alpha}, delta={cfg.rules.delta}" + cfg_note,
+                      notes=f"{cfg.grid.nx} x {cfg.grid.ny}, {cfg.run.steps} steps, beta={beta}, alpha={cfg.rules.alpha}, delta={cfg.rules.delta}" + cfg_note,
                       elapsed_s=time.perf_counter() - t0)
 
 
@@ -258,7 +258,7 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     cfg = a_cfg = r["a"]["cfg"]
     return CaseResult("3", "Flow at increasing inclination (Fig. 3)", claims, images,
                       notes=(f"g0 enters the Y gradient as g0 * g0_scale with g0_scale = {cfg.rules.g0_scale}, "
-                             f"rounding = {a_cfg.rules.rounding.value}; {cfg.grid.nx}x{cfg.grid.ny} periodic; "
+                             f"rounding = {a_cfg.rules.rounding.value}; {cfg.grid.nx} x {cfg.grid.ny} periodic; "
                              f"seeds {list(_SEEDS3)}" + note),
                       elapsed_s=time.perf_counter() - t0)
 
@@ -587,9 +587,9 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
         image_error = f"; images failed: {type(exc).__name__}: {exc}"
     else:
         image_error = ""
-    sw_cfg = "100x100, wedge 20x15, 2500 steps" if fast else f"{m.config.grid.nx}x{m.config.grid.ny}, {m.config.run.steps} steps"
+    sw_cfg = "100 x 100, wedge 20 x 15, 2500 steps" if fast else f"{m.config.grid.nx} x {m.config.grid.ny}, {m.config.run.steps} steps"
     notes = (f"reading solid_neighbour = {seen}, solid_landing = {reading} (also measured at phi {phi0}: "
-             f"solid_landing = {other}; {', '.join(alt)}); {m.config.grid.nx}x{m.config.grid.ny}, {m.state.step} steps per run; "
+             f"solid_landing = {other}; {', '.join(alt)}); {m.config.grid.nx} x {m.config.grid.ny}, {m.state.step} steps per run; "
              f"phi sweep with chuteflow.sweeps ({how}), {len(phis)} points at {sw_cfg}, {t_sweep:.0f} s")
     if stall is not None:
         notes += (f"; stall inclination (stopping) {stall['stopping']:.4f} h.u./cell, starting "

@@ -387,7 +387,7 @@ def run_fig7(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
         Claim("7", "the measured angles are beside the paper's", "9.5, 6.0, 2.8 (+-0.3) deg",
               meas, bool(near), f"each within {tol} deg of the paper's value"),
     ]
-    images = {"Fig. 7: depth minus row median near the left wall at the three snapshots":
+    images = {"Fig. 7: shaded relief of the depth (best-fit plane removed) near the left wall at the three snapshots":
               _surface_image(out_dir / "fig7_snapshots.png", panels, vert_exag=4.0)}
     notes = f"base slope {cfg.rules.base_slope:.4f} (phi {cfg.rules.phi}); inlet {cfg.boundary.top.value}"
     return CaseResult("7", "Chevron angle and distance from the wall over time", claims, images, notes,
