@@ -13,7 +13,7 @@ import numpy as np
 
 from chuteflow.config import load_config
 from chuteflow.model import Model
-from chuteflow.reproduction.base import CaseResult, Claim, register_case
+from chuteflow.reproduction.base import CaseResult, Claim, register_case, run_started
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -27,7 +27,7 @@ def _save_png(fig, path: Path) -> Path:
 def _figure(ncols: int, size=(4.0, 3.6)):
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(size[0] * ncols, size[1]))
+    fig = Figure(figsize=(size[0] * ncols, size[1]), layout="constrained")  # labels never overlap
     return fig, [fig.add_subplot(1, ncols, k + 1) for k in range(ncols)]
 
 
@@ -45,6 +45,7 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     t0 = time.perf_counter()
     steps = 600 if fast else 3000
     cfg = load_config("fig2", overrides=[f"run.steps={steps}", *overrides])
+    run_started("fig2")
     m = Model(cfg)
     beta = cfg.rules.beta
     periodic = (cfg.boundary.top.value == "periodic", cfg.boundary.left.value == "periodic")
@@ -118,7 +119,7 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     else:
         cfg_note = ""
     return CaseResult("2", "Angle of repose (Fig. 2)", claims, images,
-                      notes=f"{cfg.grid.nx}x{cfg.grid.ny}, {cfg.run.steps} steps, beta={beta}, alpha={cfg.rules.alpha}, delta={cfg.rules.delta}" + cfg_note,
+                      notes=f"{cfg.grid.nx} x {cfg.grid.ny}, {cfg.run.steps} steps, beta={beta}, alpha={cfg.rules.alpha}, delta={cfg.rules.delta}" + cfg_note,
                       elapsed_s=time.perf_counter() - t0)
 
 
@@ -133,6 +134,7 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
     settle = 400 if fast else 1200
     window = 300 if fast else 600
     cfg = load_config(name, overrides=list(overrides))
+    run_started(f"{name} seed {cfg.run.seed}")
     m = Model(cfg)
     depth0 = float(m.state.depth().mean())
     rs, ts = [], []
@@ -239,8 +241,11 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
         out = Path(out_dir)
         out.mkdir(parents=True, exist_ok=True)
         fig, axs = _figure(3, size=(5.2, 3.8))
+        # one colour scale for the three panels: the smooth flow reads as smooth beside the bumps
+        top = max(float(np.max(r[k]["depth"])) for k in "abc")
         for ax, k in zip(axs, "abc"):
-            relief(ax, r[k]["depth"], title=f"g0 = {r[k]['g0']:g}: depth (flow down)")
+            relief(ax, r[k]["depth"], vmin=0.0, vmax=top, label="depth (h.u.)",
+                   title=f"g0 = {r[k]['g0']:g}: depth (flow down)")
         images["Fig. 3: depth at the end of the runs (seed 0)"] = save_figure(fig, out / "fig3.png", dpi=80)
         fig, axs = _figure(3, size=(5.2, 3.8))
         for ax, k in zip(axs, "abc"):
@@ -253,7 +258,7 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     cfg = a_cfg = r["a"]["cfg"]
     return CaseResult("3", "Flow at increasing inclination (Fig. 3)", claims, images,
                       notes=(f"g0 enters the Y gradient as g0 * g0_scale with g0_scale = {cfg.rules.g0_scale}, "
-                             f"rounding = {a_cfg.rules.rounding.value}; {cfg.grid.nx}x{cfg.grid.ny} periodic; "
+                             f"rounding = {a_cfg.rules.rounding.value}; {cfg.grid.nx} x {cfg.grid.ny} periodic; "
                              f"seeds {list(_SEEDS3)}" + note),
                       elapsed_s=time.perf_counter() - t0)
 
@@ -381,6 +386,7 @@ def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None
     ov = (_FAST4 if fast else []) + [f"rules.phi={phi}"] + list(overrides)
     cfg = load_config(name, overrides=ov)
     n = steps if steps is not None else (2500 if fast else cfg.run.steps)
+    run_started(f"{name} phi {phi:g}")
     m = Model(cfg)
     n0 = int(0.8 * n)
     m.step(n0 - 1)
@@ -444,13 +450,13 @@ def _phi_sweep(phis, *, fast: bool, overrides, workers: int = 2):
         ov.append("run.steps=2500")
     try:
         ds, how = sweep("fig4", vary={"rules.phi": list(phis)}, overrides=ov, measures=_sweep_measures(),
-                        executor="local", workers=workers, progress=False), f"local pool, {workers} workers"
+                        executor="local", workers=workers, progress=None), f"local pool, {workers} workers"
     except Exception as exc:  # a pool that cannot start here: the same points, one after another
         ds, how = sweep("fig4", vary={"rules.phi": list(phis)}, overrides=ov, measures=_sweep_measures(),
-                        executor="serial", progress=False), f"serial ({type(exc).__name__}: {exc})"
+                        executor="serial", progress=None), f"serial ({type(exc).__name__}: {exc})"
     rows = []
     for p in phis:
-        pt = ds.sel({"rules.phi": p}).isel(seed=0) if "seed" in ds.dims else ds.sel({"rules.phi": p})
+        pt = ds.sel(rules_phi=p).isel(seed=0) if "seed" in ds.dims else ds.sel(rules_phi=p)
         if str(pt["status"].values) != "done":
             rows.append((p, "failed", float("nan"), float("nan")))
             continue
@@ -473,17 +479,20 @@ def _fig4_images(out_dir: Path, m, mp, phi0, sweep_rows) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     images = {}
     fig, axs = _figure(2, size=(5.2, 4.4))
+    # one colour scale up to the deepest open cell of both runs: the deposit does not saturate
+    top = max(float(mm.state.depth()[~mm.state.solid].max()) for mm in (m, mp))
     for ax, (mm, what) in zip(axs, ((m, "wedge"), (mp, "pyramid"))):
         h0 = _h0(mm.config)
-        depth_map(ax, mm.state.depth(), solid=mm.state.solid, vmin=0, vmax=3 * h0, contours=[1.05 * h0, 2 * h0],
+        depth_map(ax, mm.state.depth(), solid=mm.state.solid, vmin=0, vmax=top, contours=[1.05 * h0, 2 * h0],
                   title=f"{what}, phi {phi0}, {mm.state.step} steps: depth\n(contours at 1.05 and 2 x inlet depth)")
     images["Fig. 4: depth past the wedge and the pyramid (obstacles black)"] = save_figure(fig, out / "fig4_depth.png", dpi=80)
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(11, 4.6))
+    fig = Figure(figsize=(12, 4.6), layout="constrained")
     for k, (mm, what) in enumerate(((m, "wedge"), (mp, "pyramid"))):
         ax = fig.add_subplot(1, 2, k + 1, projection="3d")
-        surface3d(ax, mm.state.depth(), solid=mm.state.solid, title=f"{what}, phi {phi0}: depth surface (incline removed)")
+        surface3d(ax, mm.state.depth(), solid=mm.state.solid, label="depth (h.u.)",
+                  title=f"{what}, phi {phi0}: depth surface (incline removed)")
     images["Fig. 4: 3D view of the depth past the wedge and the pyramid (like the paper's Fig. 4b)"] = \
         save_figure(fig, out / "fig4_surface.png", dpi=80)
     fig = regime_diagram([r[0] for r in sweep_rows], [r[1] for r in sweep_rows], order=REGIMES4, xlabel="phi",
@@ -578,9 +587,9 @@ def run_fig4(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
         image_error = f"; images failed: {type(exc).__name__}: {exc}"
     else:
         image_error = ""
-    sw_cfg = "100x100, wedge 20x15, 2500 steps" if fast else f"{m.config.grid.nx}x{m.config.grid.ny}, {m.config.run.steps} steps"
+    sw_cfg = "100 x 100, wedge 20 x 15, 2500 steps" if fast else f"{m.config.grid.nx} x {m.config.grid.ny}, {m.config.run.steps} steps"
     notes = (f"reading solid_neighbour = {seen}, solid_landing = {reading} (also measured at phi {phi0}: "
-             f"solid_landing = {other}; {', '.join(alt)}); {m.config.grid.nx}x{m.config.grid.ny}, {m.state.step} steps per run; "
+             f"solid_landing = {other}; {', '.join(alt)}); {m.config.grid.nx} x {m.config.grid.ny}, {m.state.step} steps per run; "
              f"phi sweep with chuteflow.sweeps ({how}), {len(phis)} points at {sw_cfg}, {t_sweep:.0f} s")
     if stall is not None:
         notes += (f"; stall inclination (stopping) {stall['stopping']:.4f} h.u./cell, starting "

@@ -2,9 +2,11 @@
 
 Layout (a Zarr v3 group, readable with ``xarray.open_zarr``)::
 
-    dims         the varied keys, in --vary order ("rules.phi", ...), then "seed" with --seeds N;
+    dims         the varied keys as identifiers, in --vary order ("rules_phi" for rules.phi, ...),
+                 then "seed" with --seeds N;
                  "y", "x" for final fields
-    coords       each varied key's values; seed = 0 .. N-1 (the replica, not run.seed)
+    coords       each varied key's values (attrs: ``key`` = "rules.phi"); seed = 0 .. N-1 (the
+                 replica, not run.seed)
     <measure>    one variable per measure, dims = the sweep's dims; float (NaN: not measured),
                  int (-1), bool, or str ("")
     status       "done", "failed" or "missing" per point
@@ -24,6 +26,7 @@ finished point readable; a point whose status is not "done" is run again on rest
 from __future__ import annotations
 
 import json
+import warnings
 import shutil
 from pathlib import Path
 from typing import Sequence
@@ -32,7 +35,7 @@ import numpy as np
 
 from chuteflow.errors import ChuteflowError, OutputError
 
-LAYOUT = 1
+LAYOUT = 2  # 2: dimensions named as identifiers (rules_phi), the key in their attrs
 MARK = "chuteflow_sweep"
 FIELDS = ("depth", "surface", "solid")
 STATUS = ("missing", "done", "failed")
@@ -102,7 +105,7 @@ class SweepStore:
 
         dims, shape = spec.dims, spec.shape
         nd = len(dims)
-        coords = {a.key: (a.key, a.coordinate(), {"long_name": a.key, "vary": a.text}) for a in spec.axes}
+        coords = {a.dim: (a.dim, a.coordinate(), {"long_name": a.key, "key": a.key, "vary": a.text}) for a in spec.axes}
         if spec.seeds is not None:
             coords["seed"] = ("seed", np.arange(spec.seeds), {"long_name": "replica (run.seed is derived from it)"})
         seeds = np.array([p.seed for p in spec.points()], dtype=np.int64).reshape(shape)
@@ -144,7 +147,11 @@ class SweepStore:
                         coords={k: xr.Variable(*v) for k, v in coords.items()}, attrs=attrs)
         path.parent.mkdir(parents=True, exist_ok=True)
         try:
-            ds.to_zarr(str(path), mode="w", encoding=encoding, compute=False, consolidated=False, zarr_format=3)
+            # consolidated: xr.open_zarr(store) then opens it without a warning; the metadata
+            # never changes after this (points write chunks only), so it stays consistent
+            with warnings.catch_warnings():
+                warnings.filterwarnings("ignore", message="Consolidated metadata is currently not part")
+                ds.to_zarr(str(path), mode="w", encoding=encoding, compute=False, consolidated=True, zarr_format=3)
         except OSError as exc:
             raise OutputError(f"cannot write the sweep store '{path}': {exc}") from None
 

@@ -1,0 +1,343 @@
+"""A new user's first hour (issue 13), driven through the CLI and the public API: progress of
+every long verb, measures that say "not applicable" where they do not apply, everyday tasks."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from chuteflow.cli.main import main
+
+SMALL = ["--set", "grid.nx=40", "--set", "grid.ny=40"]
+
+
+def _cli(capsys, *args):
+    rc = main([str(a) for a in args])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+# ----------------------------------------------------------------------------- progress
+
+def test_run_reports_progress_lines_off_a_terminal_and_nothing_with_quiet(capsys, tmp_path):
+    rc, out, err = _cli(capsys, "run", "fig2", "--out", tmp_path / "a.nc", "--steps", 200, *SMALL)
+    assert rc == 0
+    lines = [ln for ln in err.splitlines() if ln.startswith("run 'fig2': step ")]
+    assert [ln.split()[3] for ln in lines] == ["50/200", "100/200", "150/200", "200/200"]
+    assert "steps/s" in lines[-1]
+    assert "(40 x 40)" in out  # sizes are nx x ny
+    rc, out, err = _cli(capsys, "-q", "run", "fig2", "--out", tmp_path / "b.nc", "--steps", 200, *SMALL)
+    assert rc == 0 and out == "" and err == ""
+
+
+def test_reproduce_reports_each_run_and_each_figure(capsys, tmp_path):
+    rc, out, err = _cli(capsys, "reproduce", "2", "--fast", "--out", tmp_path / "rep")
+    assert rc == 0
+    assert "Fig. 2: run 1: fig2 in " in err
+    assert "reproduce: figure 1/1: Fig. 2 done in" in err and "claims hold" in err
+
+
+def test_sweep_reports_one_line_per_point(capsys, tmp_path):
+    rc, out, err = _cli(capsys, "sweep", "fig2", "--vary", "rules.delta=0,0.02", "--steps", 50, *SMALL,
+                        "--serial", "--out", tmp_path / "s.zarr", "-m", "mean_depth")
+    assert rc == 0
+    points = [ln for ln in err.splitlines() if ": point " in ln]
+    assert len(points) == 2 and "rules.delta=0.02 done" in points[-1]
+
+
+def test_kernel_first_call_is_announced_with_its_duration(capsys):
+    import numba
+
+    from chuteflow import progress
+    from chuteflow.kernels import compiled, first_call_hooks
+
+    @numba.njit(cache=False)
+    def fresh(x):
+        return x + 1
+
+    events = []
+    first_call_hooks[:] = [lambda *a, **k: events.append(a[0])]
+    try:
+        assert compiled._first_call(fresh, 1) == 2
+        assert compiled._first_call(fresh, 2) == 3  # compiled now: no second notice
+    finally:
+        first_call_hooks[:] = []
+    assert events == ["start", "end"]
+    progress.set_enabled(None)
+    progress._kernel_notice("end", "run_serial", 12.3, True)
+    assert "kernel run_serial compiled in 12.3 s" in capsys.readouterr().err
+
+
+def test_progress_nests_and_is_silent_when_disabled(capsys):
+    from chuteflow.progress import Progress, set_enabled
+
+    set_enabled(None)
+    with Progress("outer", 2, unit="figure") as outer:
+        with Progress("inner", None, unit="run") as inner:
+            inner.advance(item="a")
+        outer.advance(item="one")
+    err = capsys.readouterr().err
+    assert "  inner: run 1: a" in err and "outer: figure 1/2: one" in err
+    set_enabled(False)
+    try:
+        with Progress("x", 1) as p:
+            p.advance(item="y")
+        assert capsys.readouterr().err == ""
+    finally:
+        set_enabled(None)
+
+
+# ----------------------------------------------------------------------------- not applicable
+
+def _ds(depth, *, solid=None, times=None, config=None, **extra):
+    import xarray as xr
+
+    depth = np.asarray(depth, float)
+    nt, ny, nx = depth.shape
+    solid = np.zeros((ny, nx), bool) if solid is None else solid
+    data = {"depth": (("time", "y", "x"), depth), "height": (("time", "y", "x"), depth),
+            "solid": (("y", "x"), solid)}
+    data.update({k: (("time", "y", "x"), v) for k, v in extra.items()})
+    t = np.arange(nt) * 10 if times is None else np.asarray(times)
+    attrs = {"config_json": json.dumps(config)} if config is not None else {}
+    return xr.Dataset(data, coords={"time": t, "y": np.arange(ny), "x": np.arange(nx)}, attrs=attrs)
+
+
+def test_each_measure_says_not_applicable_where_the_answer_is_no():
+    from chuteflow.analysis import analyze_dataset
+
+    rng = np.random.default_rng(0)
+    ny, nx = 60, 40
+    moving = 10 + rng.random((3, ny, nx))                      # the surface changes every record
+    yy, xx = np.mgrid[:ny, :nx]
+    disc = (yy - 30) ** 2 + (xx - 20) ** 2 < 25                # a circular obstacle
+    chute = {"boundary": {"top": "inflow_depth", "bottom": "free_outflow", "left": "no_flux",
+                          "right": "no_flux"}}
+    out = analyze_dataset(_ds(moving, solid=disc, times=[0, 7500, 12300], config=chute))
+    na = {k for k, v in out.items() if isinstance(v, dict) and "not_applicable" in v}
+    # obstacle: no repose angle, no stripes, no lattice; no-flux walls: no chevrons; uneven
+    # records on an open chute: no bump velocity
+    assert {"slopes", "stripes", "lattice", "chevrons", "bumps"} <= na
+    assert "not evenly spaced" in analyze_dataset(_ds(moving, times=[0, 7500, 12300]), what=["bumps"])["bumps"]["not_applicable"]
+    # a still, featureless layer: no stripes, no lattice, no chevrons at friction walls
+    flat = np.full((2, ny, nx), 5.0)
+    walls = {"boundary": {"left": "no_slip", "right": "no_slip"}, "initial": {"notch_width": 2}}
+    out = analyze_dataset(_ds(flat, config=walls), what=["stripes", "lattice", "chevrons", "slopes"])
+    assert "not_applicable" in out["stripes"] and "not_applicable" in out["chevrons"]
+    assert out["lattice"].get("is_lattice") is False or "not_applicable" in out["lattice"]
+    assert "cutoff" in out["slopes"]  # at rest, no obstacle: the measure applies
+    noise = rng.standard_normal((1, 64, 64))
+    assert analyze_dataset(_ds(noise), what=["lattice"])["lattice"]["is_lattice"] is False
+
+
+def test_analyze_does_not_crash_on_uneven_snapshots_and_says_why(capsys, tmp_path):
+    out = tmp_path / "u.nc"
+    rc, _, _ = _cli(capsys, "-q", "run", "fig6", "--out", out, "--steps", 200, "--set", "grid.nx=40",
+                    "--set", "grid.ny=60", "--set", "run.output_steps=[30,70,200]")
+    assert rc == 0
+    rc, text, err = _cli(capsys, "analyze", out)
+    assert rc == 0, err
+    assert "bumps: not applicable: " in text and "shock: not applicable: the domain has no obstacle" in text
+    assert "flow:" in text and "mean_speed" in text
+
+
+def test_chevrons_of_analyze_are_the_reproductions(tmp_path):
+    """One implementation: the dominant ridge line of the Fig. 6/7 reproduction and of
+    ``analyze --what chevrons`` on the same field are the same line."""
+    from chuteflow import DatasetWriter, Simulation, load_config
+    from chuteflow.analysis import analyze_dataset
+    from chuteflow.io import open_run
+    from chuteflow.reproduction.fig5_8 import _chevrons, _dominant
+    from chuteflow.simulation import SpecifiedSteps
+
+    cfg = load_config("fig6", overrides=["grid.nx=100", "run.steps=500"])
+    sim = Simulation(cfg)
+    sim.add_writer("o", DatasetWriter(tmp_path / "c.nc"), SpecifiedSteps([500]))
+    sim.run()
+    sim.close()
+    ref = _dominant(_chevrons(sim.state.depth(), sim.config))
+    got = analyze_dataset(open_run(tmp_path / "c.nc").data.load(), what=["chevrons"])["chevrons"]
+    assert ref is not None
+    assert got["angle_deg"] == pytest.approx(ref["angle"]) and got["distance_from_wall"] == pytest.approx(ref["distance"])
+
+
+def test_mean_flow_is_one_measure_in_analyze_and_in_sweeps(tmp_path):
+    from chuteflow import DatasetWriter, Simulation, load_config
+    from chuteflow.analysis import analyze_dataset
+    from chuteflow.io import open_run
+    from chuteflow.simulation import SpecifiedSteps
+    from chuteflow.sweeps import sweep
+
+    over = ["grid.nx=30", "grid.ny=40", "run.steps=120"]
+    ds = sweep("fig6", vary={"rules.delta": [0.0]}, overrides=over, measures=["flow_flux", "flow_speed"],
+               executor="serial", progress=False)
+    seed = int(ds["run_seed"].values.ravel()[0])
+    cfg = load_config("fig6", overrides=over + ["rules.delta=0.0", f"run.seed={seed}"])
+    sim = Simulation(cfg)
+    sim.add_writer("o", DatasetWriter(tmp_path / "f.nc", flux=True), SpecifiedSteps([0, 60, 120]))
+    sim.run()
+    sim.close()
+    flow = analyze_dataset(open_run(tmp_path / "f.nc").data.load(), what=["flow"])["flow"]
+    assert flow["flux"][0] is None and flow["flux"][-1] > 0 and flow["source"] == "flux fields"
+    assert float(ds["flow_flux"].values.ravel()[0]) == pytest.approx(flow["flux"][-1])
+    assert float(ds["flow_speed"].values.ravel()[0]) == pytest.approx(flow["speed"][-1])
+
+
+# ----------------------------------------------------------------------------- everyday tasks
+
+def test_version_and_help_show_flags_as_flags(capsys):
+    from chuteflow import __version__
+
+    rc, out, _ = _cli(capsys, "--version")
+    assert rc == 0 and out.strip() == f"chuteflow {__version__}"
+    rc, out, _ = _cli(capsys, "run", "--help")
+    assert rc == 0 and "<bool>" not in out and "--overwrite" in out
+
+
+def test_files_in_a_configuration_resolve_beside_it(capsys, tmp_path, monkeypatch):
+    folder = tmp_path / "case"
+    folder.mkdir()
+    mask = np.zeros((20, 20), bool)
+    mask[8:12, 8:12] = True
+    np.save(folder / "mask.npy", mask)
+    np.save(folder / "depth.npy", np.full((20, 20), 3.0))
+    (folder / "c.toml").write_text('[grid]\nnx = 20\nny = 20\n[obstacle]\nkind = "mask"\nmask_file = "mask.npy"\n'
+                                   '[initial]\nkind = "file"\nfile = "depth.npy"\n[run]\nsteps = 5\n')
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    monkeypatch.chdir(elsewhere)
+    rc, out, err = _cli(capsys, "-q", "run", folder / "c.toml", "--out", "r.nc")
+    assert rc == 0, err
+    from chuteflow.io import open_run
+
+    run = open_run(elsewhere / "r.nc")
+    assert run.data["solid"].values.sum() == 16
+
+
+def test_numpy_arrays_as_mask_base_and_depth():
+    import chuteflow
+    from chuteflow.errors import ConfigError
+
+    cfg = chuteflow.load_scenario("chute", overrides={"grid.nx": 16, "grid.ny": 24, "run.steps": 5})
+    solid = np.zeros((24, 16), bool)
+    solid[10:13, 6:9] = True
+    base = -0.5 * np.arange(24)[:, None] * np.ones((1, 16))
+    depth = np.full((24, 16), 4.0)
+    sim = chuteflow.Simulation(cfg, solid=solid, base=base, depth=depth)
+    assert (sim.state.solid == solid).all() and np.allclose(sim.state.depth()[~solid], 4.0)
+    sim.run()
+    assert sim.state.budget().error == 0
+    with pytest.raises(ConfigError, match="shape"):
+        chuteflow.Simulation(cfg, solid=np.zeros((3, 3), bool))
+
+
+def test_an_inclination_given_as_an_angle_is_phi():
+    import math
+
+    import chuteflow
+    from chuteflow.errors import ConfigError
+
+    a = chuteflow.Model(chuteflow.load_config("chute", overrides=["rules.angle_deg=33", "rules.stop_angle_deg=30"]))
+    phi = math.tan(math.radians(33)) / math.tan(math.radians(30))
+    b = chuteflow.Model(chuteflow.load_config("chute", overrides=[f"rules.phi={phi!r}"]))
+    assert a.config.rules.base_slope == pytest.approx(b.config.rules.base_slope) and a.config.rules.base_slope > 0
+    with pytest.raises(ConfigError):
+        chuteflow.load_config("chute", overrides=["rules.angle_deg=33"])
+
+
+def test_python_errors_name_options_not_cli_flags():
+    from chuteflow.errors import ConfigError
+    from chuteflow.sweeps.spec import parse_vary
+
+    for item in (["run.seed=1,2"], ["rules.phi"], ["rules.nope=1"]):
+        with pytest.raises(ConfigError) as exc:
+            parse_vary(item)
+        assert "--" not in str(exc.value)
+
+
+def test_scenarios_describe_setups_not_unreproduced_results(capsys):
+    rc, out, _ = _cli(capsys, "scenarios")
+    rows = {ln.split()[0]: ln for ln in out.splitlines()[1:]}
+    assert "bow shock detached" not in rows["fig4"] and "setup" in rows["fig4"]
+    assert "'scales'" not in rows["fig8"].split("(")[0]
+    assert "flat" in rows["chute"]
+
+
+# ----------------------------------------------------------------------------- reports, stores, benchmarks
+
+def test_report_html_carries_the_markdown_and_files_are_group_readable(tmp_path):
+    import os
+    import stat
+
+    from chuteflow.reproduction.base import CaseResult, Claim
+    from chuteflow.reproduction.report import write_report
+
+    claims = [Claim("9", "the *total* slope |s_X| + |s_Y| is cut", "<= 1/beta",
+                    {"corr_len_y": 2.5, "n_stripes": 3.0}, False, "holds if the cutoff is within 5%")]
+    paths = write_report([CaseResult("9", "test", claims, notes="a *note*")], tmp_path, command="x",
+                         elapsed_s=1.0, fast=True)
+    page = paths["report.html"].read_text()
+    assert "<em>total</em>" in page and "*total*" not in page
+    assert "holds if the cutoff is within 5%" in page      # the criterion, as in report.md
+    assert "correlation length along y" in page and "corr_len_y" not in page
+    assert "|s_X| + |s_Y|" in page                         # a pipe inside a table cell
+    for p in paths.values():
+        mode = stat.S_IMODE(os.stat(p).st_mode)
+        assert mode & stat.S_IRGRP, oct(mode)
+
+
+def test_sweep_store_opens_with_open_zarr_without_warnings(tmp_path):
+    import warnings
+
+    import xarray as xr
+
+    from chuteflow.sweeps import sweep
+
+    out = tmp_path / "s.zarr"
+    sweep("periodic", vary={"rules.delta": [0.0]}, overrides=["grid.nx=8", "grid.ny=8", "run.steps=5"],
+          measures=["mean_depth"], executor="serial", progress=False, out=out)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ds = xr.open_zarr(out)
+    assert "mean_depth" in ds
+
+
+def test_benchmarks_do_not_write_tracked_files_by_default():
+    import ast
+    from pathlib import Path
+
+    src = (Path(__file__).resolve().parents[1] / "benchmarks" / "bench_step.py").read_text()
+    assert 'with_name("results.json")' not in src and "bench-results.json" in src
+    tree = ast.parse((Path(__file__).resolve().parents[1] / "benchmarks" / "bench_animate.py").read_text())
+    assert any(isinstance(n, ast.Constant) and n.value == "bench-animate.json" for n in ast.walk(tree))
+
+
+def test_animate_renders_a_frame_per_snapshot_fast(tmp_path):
+    import chuteflow
+    from chuteflow.plotting import animate
+
+    cfg = chuteflow.load_scenario("fig3c", overrides={"grid.nx": 24, "grid.ny": 24, "run.steps": 40})
+    with chuteflow.Simulation(cfg) as sim:
+        sim.add_writer("o", chuteflow.DatasetWriter(tmp_path / "a.nc"), chuteflow.IterationInterval(2))
+        sim.run()
+    seen = []
+    animate(tmp_path / "a.nc", tmp_path / "a.mp4", kind="depth", progress=lambda d, t: seen.append((d, t)))
+    assert seen[-1] == (21, 21) and (tmp_path / "a.mp4").stat().st_size > 1000
+    import imageio_ffmpeg
+
+    frames = imageio_ffmpeg.read_frames(str(tmp_path / "a.mp4"))
+    meta = next(frames)
+    assert sum(1 for _ in frames) == 21 and meta["size"][0] % 2 == 0
+
+
+def test_sweep_coordinates_are_python_identifiers(tmp_path):
+    from chuteflow.sweeps import open_sweep, sweep
+
+    ds = sweep("periodic", vary={"rules.delta": [0.0, 0.1], "grid.nx": [8]}, overrides=["grid.ny=8", "run.steps=5"],
+               measures=["mean_depth"], executor="serial", progress=False, out=tmp_path / "s.zarr")
+    for name in ds.dims:
+        assert str(name).isidentifier(), name
+    assert ds.rules_delta.attrs["key"] == "rules.delta"
+    assert float(open_sweep(tmp_path / "s.zarr").sel(rules_delta=0.1, grid_nx=8)["mean_depth"]) > 0
