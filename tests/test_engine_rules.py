@@ -180,3 +180,25 @@ def test_tilted_base_makes_an_incline(kernel):
     assert np.all(d["hop_y"][:, 0] == 2)
     assert m.state.outflow == 2 * int(0.4 * SCALE)  # rows 4 and 5 hop past the outlet
     assert m.state.budget().error == 0
+
+
+def test_stop_rule_total_moves_one_cell_along_the_larger_component(kernel):
+    # centre: x-drop 1.5 toward +x, y-drop 1.1 toward -y; both below 1/beta = 2 (no hop of
+    # Eq. 3 on either axis), total 2.6 >= 2: under 'total' it moves alpha * 2.6 one cell along +x
+    z = [[10.0, 10.4, 10.0], [10.5, 11.5, 10.0], [10.0, 10.8, 10.0]]
+    edges = {f"boundary.{e}": "no_flux" for e in ("left", "right", "top", "bottom")}
+    axis, total = {}, {}
+    make_model(z, kernel=kernel, **edges).step(1, diagnostics=axis)
+    make_model(z, kernel=kernel, **edges, **{"rules.stop_rule": "total"}).step(1, diagnostics=total)
+    assert axis["moved"][1, 1] == 0
+    assert (total["hop_x"][1, 1], total["hop_y"][1, 1]) == (1, 0)
+    assert abs(total["moved"][1, 1] - 0.26 * SCALE) <= 2
+
+
+def test_stop_rule_total_stops_below_one_over_beta(kernel):
+    # centre: x-drop 1.0 toward +x, y-drop 0.9 toward +y: total 1.9 < 1/beta = 2, it stays
+    z = [[10.0, 10.2, 10.0], [10.1, 11.0, 10.0], [10.0, 10.1, 10.0]]
+    edges = {f"boundary.{e}": "no_flux" for e in ("left", "right", "top", "bottom")}
+    d = {}
+    make_model(z, kernel=kernel, **edges, **{"rules.stop_rule": "total"}).step(1, diagnostics=d)
+    assert d["moved"][1, 1] == 0

@@ -53,7 +53,8 @@ def cases(draw, options=True):
     if options:  # named readings of open points (the NumPy yardstick implements the defaults)
         ov += [f"rules.solid_landing={draw(st.sampled_from(['walk_back', 'deflect']))}",
                f"boundary.no_slip_rule={draw(st.sampled_from(['zero', 'no_memory']))}",
-               f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}"]
+               f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}",
+               f"rules.stop_rule={draw(st.sampled_from(['axis', 'total']))}"]
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     base = Model(cfg).state.base
@@ -144,6 +145,7 @@ RULE_SETS = {
                             "boundary.bottom=outflow_gradient", "rules.rounding=round", "obstacle.kind=pyramid",
                             "obstacle.length=8", "obstacle.width=8"],
     "fast_long_hops": ["rules.nu=0.02", "rules.g0=6", "rules.beta=2.0"],
+    "stop_total": ["rules.stop_rule=total", "rules.g0=0.5", "rules.delta=0.3"],
 }
 
 

@@ -86,7 +86,11 @@ _MEMO: dict[str, dict] = {}
 
 def _relevant(config: Config) -> dict:
     r, b = config.rules, config.boundary
-    return {
+    # readings of open points added after the shipped stall values: keyed only when not the
+    # default, so that the keys (and the shipped values) of default configurations stay valid
+    readings = {k: getattr(r, k).value for k in _READINGS
+                if getattr(r, k) != type(r).model_fields[k].default}
+    return readings | {
         "alpha": r.alpha, "beta": r.beta, "nu": r.nu, "delta": r.delta,
         "rough_bottom": r.rough_bottom, "rough_rule": r.rough_rule.value if r.rough_bottom else None,
         "rounding": r.rounding.value, "stalled_memory": r.stalled_memory.value,
@@ -96,6 +100,10 @@ def _relevant(config: Config) -> dict:
         "left": b.left.value, "right": b.right.value,
         "depth": _layer_depth(config),
     }
+
+
+#: rules options that change the stall inclination (keyed when not at their default)
+_READINGS = ("stop_rule",)
 
 
 def BoundaryKindsUseFriction(b) -> bool:  # noqa: N802 - small private predicate

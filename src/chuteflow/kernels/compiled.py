@@ -54,6 +54,7 @@ from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
+    I_STOP_TOTAL, I_GENERIC,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -80,8 +81,9 @@ _EXP2 = np.uint64(0x4000000000000000)  # the bits of 2.0
 TWO_M32 = 2.0 ** -32
 HOP_CAP = 1.0e12
 
-#: random streams; STREAM_NOISE gives both noise components (stream 3 is unused)
-STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE, STREAM_DEFLECT = 0, 1, 2, 4
+#: random streams; STREAM_NOISE gives both noise components, STREAM_TOTAL the axis of a
+#: total-slope hop on a tie (rules.stop_rule = total)
+STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE, STREAM_TOTAL, STREAM_DEFLECT = 0, 1, 2, 3, 4
 
 #: cells per strip of a row in the vector loops (a strip's buffers stay in L1)
 STRIP = 256
@@ -348,6 +350,24 @@ def _transfer(wx, wy, mat, alpha, beta, rounding):
 
 
 @njit(**_OPTS)
+def _total_hop(wx, wy, mat, alpha, beta, rounding, seed, step, idx):
+    """``rules.stop_rule = total`` for a cell whose two hops of Eq. (3) are 0: while
+    ``hop(beta (|wx| + |wy|)) >= 1`` it moves one cell along its larger component (a coin of
+    stream 3 on equal ones), the amount of Eq. (2); ``(amount, kx, ky)``, zeros if it stays."""
+    ax = abs(wx)
+    ay = abs(wy)
+    if mat <= 0 or _hop(beta * (ax + ay), rounding) < 1:
+        return 0, 0, 0
+    a = alpha * (ax + ay) * SCALE
+    amount = mat if a >= mat else int(a)
+    if amount <= 0:
+        return 0, 0, 0
+    if ax > ay or (ax == ay and (rand_u64(seed, step, idx, STREAM_TOTAL) & _ONE)):
+        return amount, (1 if wx > 0.0 else -1), 0
+    return amount, 0, (1 if wy > 0.0 else -1)
+
+
+@njit(**_OPTS)
 def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     """One cell by the full rule (edges, walls, obstacles): updates vx, vy; returns (q, kx, ky)."""
     ny, nx = Z.shape
@@ -434,6 +454,8 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
         wy = 0.0 if ip[I_NO_SLIP_RULE] == NO_SLIP_ZERO else gy
     # --- transfer (Eqs. 2-3)
     amount, kx, ky = _transfer(wx, wy, zc - B[j, i], alpha, beta, rounding)
+    if amount == 0 and ip[I_STOP_TOTAL] != 0 and _hop(beta * wx, rounding) == 0 and _hop(beta * wy, rounding) == 0:
+        amount, kx, ky = _total_hop(wx, wy, zc - B[j, i], alpha, beta, rounding, seed, step, idx)
     if amount == 0 and stall_reset != 0:
         wx = 0.0
         wy = 0.0
@@ -824,7 +846,7 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
         lo = j - L if j - L > j0 else j0
         hi = j + L + 1 if j + L + 1 < j1 else j1
         wsolid = solidcum[hi] - solidcum[lo] != 0
-        inner = 0 < j < ny - 1 and nx >= 3
+        inner = 0 < j < ny - 1 and nx >= 3 and ip[I_GENERIC] == 0  # else the full rule per cell
         masked = inner and solidcum[j + 2] - solidcum[j - 1] != 0
         here = solidcum[j + 1] - solidcum[j] != 0
         own = ring[j & M]

@@ -13,8 +13,9 @@ from chuteflow.kernels.fixedpoint import scalar_to_fixed
 F_ALPHA, F_BETA, F_KEEP, F_DELTA, F_BODY, F_WALLF = range(6)
 N_F = 6
 (I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_STALL_RESET, I_LEFT, I_RIGHT, I_TOP, I_BOTTOM,
- I_INFLOW_Q, I_OUTFLOW_Q, I_SEED, I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR) = range(14)
-N_I = 14
+ I_INFLOW_Q, I_OUTFLOW_Q, I_SEED, I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR,
+ I_STOP_TOTAL, I_GENERIC) = range(16)
+N_I = 16
 #: rules.solid_landing
 LAND_WALK_BACK, LAND_DEFLECT = 0, 1
 #: boundary.no_slip_rule
@@ -52,6 +53,13 @@ class StepParams:
     solid_landing: int = 0   # 0 walk back, 1 deflect along the obstacle face
     no_slip_rule: int = 0    # 0 v_y = 0 at no-slip wall cells, 1 no velocity memory there
     solid_neighbour: int = 0  # 0 own height, 1 its empty surface (= base), 2 its base + own depth
+    stop_total: bool = False  # rules.stop_rule = 'total': a cell also moves while hop(beta (|v_x| + |v_y|)) >= 1
+
+    @property
+    def generic(self) -> bool:
+        """Whether a reading the compiled kernel's vector loops do not implement is on: every
+        cell then takes the full rule of one cell (slower, the same results)."""
+        return self.stop_total
 
     @classmethod
     def from_config(cls, config) -> "StepParams":
@@ -78,6 +86,7 @@ class StepParams:
             no_slip_rule=NO_SLIP_ZERO if b.no_slip_rule.value == "zero" else NO_SLIP_NO_MEMORY,
             solid_neighbour={"own": SOLID_SEEN_OWN, "surface": SOLID_SEEN_SURFACE,
                              "continue": SOLID_SEEN_CONTINUE}[r.solid_neighbour.value],
+            stop_total=r.stop_rule.value == "total",
         )
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -91,4 +100,5 @@ class StepParams:
         i[I_INFLOW_Q], i[I_OUTFLOW_Q], i[I_SEED] = self.inflow_q, self.outflow_q, self.seed
         i[I_SOLID_LANDING], i[I_NO_SLIP_RULE] = self.solid_landing, self.no_slip_rule
         i[I_SOLID_NEIGHBOUR] = self.solid_neighbour
+        i[I_STOP_TOTAL], i[I_GENERIC] = int(self.stop_total), int(self.generic)
         return f, i

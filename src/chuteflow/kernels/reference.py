@@ -49,8 +49,8 @@ def random_pair(seed: int, step: int, cell: int, stream: int) -> tuple[float, fl
     return float(h >> 32) * 2.0 ** -32, float(h & 0xFFFFFFFF) * 2.0 ** -32
 
 
-#: random streams; NOISE gives both noise components (stream 3 is unused)
-TIE_X, TIE_Y, NOISE, DEFLECT = 0, 1, 2, 4
+#: random streams; NOISE gives both noise components, TOTAL_TIE the axis of a total-slope hop
+TIE_X, TIE_Y, NOISE, TOTAL_TIE, DEFLECT = 0, 1, 2, 3, 4
 
 
 @dataclass
@@ -89,6 +89,24 @@ def hop_length(x: float, rounding: int) -> int:
         return int(x)
     k = int(math.floor(abs(x) + 0.5))
     return k if x >= 0.0 else -k
+
+
+def total_slope_hop(wx: float, wy: float, beta: float, rounding: int, coin) -> tuple[int, int]:
+    """``rules.stop_rule = 'total'``: the hop of a cell whose per-axis hops are both 0.
+
+    Section 2 stops flow when the *total* slope falls below 1/beta: while
+    ``hop(beta * (|v_x| + |v_y|)) >= 1`` the cell moves one cell (the total hop is then exactly 1:
+    each component is below the one-cell threshold) along the axis of its larger component, in
+    that component's direction: the one-cell move that goes most downhill. Equal components:
+    ``coin()`` picks x (1) or y (0). ``(0, 0)`` when the total is below the threshold too.
+    """
+    ax, ay = abs(wx), abs(wy)
+    if hop_length(beta * (ax + ay), rounding) < 1:
+        return 0, 0
+    along_x = ax > ay or (ax == ay and coin())
+    if along_x:
+        return (1 if wx > 0.0 else -1), 0
+    return 0, (1 if wy > 0.0 else -1)
 
 
 def wrap_into(t: int, n: int, low: BoundaryKind, high: BoundaryKind):
@@ -292,6 +310,8 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
             # transfer, Eqs. (2)-(3)
             kx = hop_length(p.beta * wx, p.rounding)
             ky = hop_length(p.beta * wy, p.rounding)
+            if kx == 0 and ky == 0 and p.stop_total:
+                kx, ky = total_slope_hop(wx, wy, p.beta, p.rounding, coin(TOTAL_TIE))
             material = zc - int(B[j, i])
             amount = 0
             if (kx != 0 or ky != 0) and material > 0:
