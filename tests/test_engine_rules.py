@@ -202,3 +202,26 @@ def test_stop_rule_total_stops_below_one_over_beta(kernel):
     d = {}
     make_model(z, kernel=kernel, **edges, **{"rules.stop_rule": "total"}).step(1, diagnostics=d)
     assert d["moved"][1, 1] == 0
+
+
+def test_memory_raw_carries_the_previous_slope(kernel):
+    # rules.memory = raw: v_n = g_n + (1 - nu) g_{n-1}; with g = 1 and nu = 0.5, v = 1, 1.5, 1.5,
+    # and the stored memory is the raw slope g = 1 (corrected: 1, 1.5, 1.75, see above)
+    m = make_model(np.full((3, 3), 10.0), kernel=kernel,
+                   **{"rules.g0": 1.0, "rules.nu": 0.5, "rules.memory": "raw"})
+    for _ in range(3):
+        m.step(1)
+        assert np.all(m.state.vy == 1.0)
+
+
+def test_memory_raw_stalls_at_one_over_beta_two_minus_nu(kernel):
+    # body force 1.2, nu 0.5, beta 0.5: corrected memory tends to g/nu = 2.4 >= 1/beta (it flows);
+    # raw memory to g (2 - nu) = 1.8 < 1/beta = 2 (it stays)
+    flows = {}
+    for memory in ("corrected", "raw"):
+        m = make_model(np.full((3, 3), 10.0), kernel=kernel,
+                       **{"rules.g0": 1.2, "rules.nu": 0.5, "rules.memory": memory})
+        d = {}
+        m.step(10, diagnostics=d)
+        flows[memory] = bool(d["moved"].any())
+    assert flows == {"corrected": True, "raw": False}

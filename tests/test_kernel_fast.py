@@ -54,7 +54,8 @@ def cases(draw, options=True):
         ov += [f"rules.solid_landing={draw(st.sampled_from(['walk_back', 'deflect']))}",
                f"boundary.no_slip_rule={draw(st.sampled_from(['zero', 'no_memory']))}",
                f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}",
-               f"rules.stop_rule={draw(st.sampled_from(['axis', 'total']))}"]
+               f"rules.stop_rule={draw(st.sampled_from(['axis', 'total']))}",
+               f"rules.memory={draw(st.sampled_from(['corrected', 'raw']))}"]
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     base = Model(cfg).state.base
@@ -146,6 +147,7 @@ RULE_SETS = {
                             "obstacle.length=8", "obstacle.width=8"],
     "fast_long_hops": ["rules.nu=0.02", "rules.g0=6", "rules.beta=2.0"],
     "stop_total": ["rules.stop_rule=total", "rules.g0=0.5", "rules.delta=0.3"],
+    "raw_memory": ["rules.memory=raw", "boundary.top=inflow_depth", "boundary.bottom=free_outflow"],
 }
 
 
@@ -240,3 +242,13 @@ def test_the_full_rule_of_a_cell_does_no_reference_counting():
     bodies = re.findall(r"define [^\n]*compiled5_cell[^\n]*\{(.*?)\n\}", ir, flags=re.S)
     assert bodies, "the compiled _cell was not found in the IR"
     assert all("NRT_incref" not in b and "NRT_decref" not in b for b in bodies)
+
+
+@pytest.mark.parametrize("reading", ["rules.stop_rule=total", "rules.memory=raw"])
+def test_numpy_step_refuses_readings_it_does_not_implement(reading):
+    from chuteflow.kernels.numpy_step import numpy_advance
+
+    m = Model(load_config(None, overrides=["grid.nx=4", "grid.ny=4", reading]))
+    s = m.state
+    with pytest.raises(NotImplementedError, match=reading.split("=")[0]):
+        numpy_advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, 1, m.params)

@@ -70,6 +70,11 @@ class StopRule(str, Enum):
     total = "total"
 
 
+class Memory(str, Enum):
+    corrected = "corrected"
+    raw = "raw"
+
+
 class Incline(str, Enum):
     base = "base"
     body_force = "body_force"
@@ -93,6 +98,7 @@ class RulesConfig(_Section):
     base_slope: float = _p(0.0, "tilt of the fixed base, height lost per cell downstream (2.5, the other way to make an incline)", "h.u./cell", ge=-1.0e4, le=1.0e4)
     phi: float = _p(0.0, "chute inclination / measured stall inclination (2.6); > 0 sets base_slope (or g0) from the stall protocol", "1", ge=0.0, le=100.0)
     incline: Incline = _p(Incline.base, "what phi sets: the tilt of the 'base' or the 'body_force' g0", "")
+    memory: Memory = _p(Memory.corrected, "what Eq. (4)'s 'slope from the previous time step' is: the 'corrected' v of the last step (stall slope nu/beta) or its 'raw' slope g, before the memory term (stall slope 1/(beta (2 - nu)))", "")
     stop_rule: StopRule = _p(StopRule.axis, "when a cell stops, Eq. (3) against section 2's text: 'axis' (it moves nothing while int(beta*v) is 0 on both axes) or 'total' (it still moves one cell along its larger component while hop(beta*(|v_x|+|v_y|)) >= 1: the total slope below 1/beta stops it)", "")
     wall_friction: float = _p(0.0, "amount subtracted from the streamwise slope at 'wall_friction' wall cells (2.3)", "h.u./cell", ge=0.0, le=1.0e4)
 

@@ -54,7 +54,7 @@ from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
-    I_STOP_TOTAL, I_GENERIC,
+    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -456,6 +456,9 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     amount, kx, ky = _transfer(wx, wy, zc - B[j, i], alpha, beta, rounding)
     if amount == 0 and ip[I_STOP_TOTAL] != 0 and _hop(beta * wx, rounding) == 0 and _hop(beta * wy, rounding) == 0:
         amount, kx, ky = _total_hop(wx, wy, zc - B[j, i], alpha, beta, rounding, seed, step, idx)
+    if ip[I_MEMORY_RAW] != 0:  # rules.memory = raw: the next step remembers the slope g, not v
+        wx = gx
+        wy = gy
     if amount == 0 and stall_reset != 0:
         wx = 0.0
         wy = 0.0
@@ -914,7 +917,7 @@ def _inlet(Z, B, solid, vin, fp, ip, qin, tin):
         d = _inflow_ghost(Z, B, i, ny, top, ip[I_INFLOW_Q]) - Z[0, i]
         g = d * INV_SCALE if d > 0 else 0.0
         w = g + body + keep * vin[i]
-        vin[i] = w
+        vin[i] = g + body if ip[I_MEMORY_RAW] != 0 else w
         k = _hop(beta * w, rounding)
         if k < 1:
             continue

@@ -252,7 +252,7 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
             d = g.inlet_height(i) - int(Z[0, i])
             grad = d * INV_SCALE if d > 0 else 0.0
             w = grad + p.body + p.keep * float(inflow_memory[i])
-            new_vin[i] = w
+            new_vin[i] = grad + p.body if p.memory_raw else w
             k = hop_length(p.beta * w, p.rounding)
             if k < 1:
                 continue
@@ -317,9 +317,11 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
             if (kx != 0 or ky != 0) and material > 0:
                 a = p.alpha * (abs(wx) + abs(wy)) * SCALE
                 amount = material if a >= material else int(a)
+            # the memory of Eq. (4) for the next step: v, or the raw slope g (rules.memory)
+            mx, my = (gx, gy) if p.memory_raw else (wx, wy)
             if amount == 0 and p.stall_reset:
-                wx = wy = 0.0
-            new_vx[j, i], new_vy[j, i] = wx, wy
+                mx = my = 0.0
+            new_vx[j, i], new_vy[j, i] = mx, my
             if amount > 0:
                 moved[j, i] = amount
                 hop_x[j, i], hop_y[j, i] = kx, ky

@@ -54,7 +54,7 @@ RULES: tuple[Rule, ...] = (
     Rule("wall friction", "section 2.3", "6. Walls", (), (), ("rules.wall_friction",), (),
          _edge("wall_friction"), "streamwise slope of wall cells reduced by a fixed amount"),
     Rule("viscosity", "Eq. (4), section 2.2", "7. Viscosity", ("vx", "vy"), ("vx", "vy"), ("rules.nu",),
-         ("rules.stalled_memory", "boundary.no_slip_rule"), lambda c: c.rules.nu < 1.0,
+         ("rules.stalled_memory", "rules.memory", "boundary.no_slip_rule"), lambda c: c.rules.nu < 1.0,
          "v = grad + (1 - nu) v_prev, per grid point; no-slip wall cells per no_slip_rule"),
     Rule("transfer", "Eqs. (2)-(3)", "8. Transfer", ("height", "base", "vx", "vy"), ("height",),
          ("rules.alpha", "rules.beta"), ("rules.rounding", "rules.stop_rule"), _always,
