@@ -108,6 +108,8 @@ BAD = [
     (["run", "periodic", "--out", "{d}/o.nc", "--set", "boundary.left='no_flux'"], "periodic"),
     (["config", "validate", "periodic", "--set", "obstacle.kind='pyramid'", "--set", "obstacle.length=99999"], "obstacle.length"),
     (["config", "show", "periodic", "--set", "run.format='hdf'"], "run.format"),
+    (["run", "periodic", "--out", "{d}/o.nc", "--set", "rules.update=sequential", "--set", "run.threads=2"],
+     "rules.update = 'sequential' runs on one thread"),
     (["plot", "{d}/missing.nc", "--out", "{d}/o.png"], "does not exist"),
     (["plot", "{d}/bad.toml", "--out", "{d}/o.png"], "cannot be read"),
     (["animate", "{d}/missing.nc", "--out", "{d}/o.mp4"], "does not exist"),

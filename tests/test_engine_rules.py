@@ -225,3 +225,28 @@ def test_memory_raw_stalls_at_one_over_beta_two_minus_nu(kernel):
         m.step(10, diagnostics=d)
         flows[memory] = bool(d["moved"].any())
     assert flows == {"corrected": True, "raw": False}
+
+
+def test_sequential_update_sees_the_transfers_before_it(kernel):
+    # column 14, 11.9, 10 (no-flux ends): row 0 sends alpha * 2.1 one row down. Synchronous:
+    # row 1 still sees its drop of 1.9 < 1/beta and stays; sequential (scan order): row 1 has
+    # received it, its drop is 2.11 >= 2 and it moves one row down in the same step
+    ends = {"boundary.top": "no_flux", "boundary.bottom": "no_flux"}
+    moved = {}
+    for update in ("synchronous", "sequential"):
+        m = make_model([14.0, 11.9, 10.0], kernel=kernel, **ends, **{"rules.update": update})
+        d = {}
+        m.step(1, diagnostics=d)
+        moved[update] = d["moved"][:, 0].tolist()
+        assert m.state.budget().error == 0
+    assert moved["synchronous"][1] == 0 and moved["synchronous"][0] > 0
+    assert moved["sequential"][0] == moved["synchronous"][0] and moved["sequential"][1] > 0
+
+
+def test_sequential_update_refuses_more_than_one_thread():
+    from chuteflow.config import load_config
+    from chuteflow.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="rules.update = 'sequential' runs on one thread: run.threads = 2"):
+        load_config(None, overrides={"rules.update": "sequential", "run.threads": 2})
+    assert load_config(None, overrides={"rules.update": "sequential", "run.threads": 1}).run.threads == 1

@@ -55,7 +55,8 @@ def cases(draw, options=True):
                f"boundary.no_slip_rule={draw(st.sampled_from(['zero', 'no_memory']))}",
                f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}",
                f"rules.stop_rule={draw(st.sampled_from(['axis', 'total']))}",
-               f"rules.memory={draw(st.sampled_from(['corrected', 'raw']))}"]
+               f"rules.memory={draw(st.sampled_from(['corrected', 'raw']))}",
+               f"rules.update={draw(st.sampled_from(['synchronous', 'synchronous', 'sequential']))}"]
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     base = Model(cfg).state.base
@@ -148,6 +149,8 @@ RULE_SETS = {
     "fast_long_hops": ["rules.nu=0.02", "rules.g0=6", "rules.beta=2.0"],
     "stop_total": ["rules.stop_rule=total", "rules.g0=0.5", "rules.delta=0.3"],
     "raw_memory": ["rules.memory=raw", "boundary.top=inflow_depth", "boundary.bottom=free_outflow"],
+    "sequential": ["rules.update=sequential", "boundary.top=inflow_height", "boundary.bottom=free_outflow",
+                   "obstacle.kind=wedge", "obstacle.length=12", "obstacle.width=10"],
 }
 
 
@@ -244,7 +247,7 @@ def test_the_full_rule_of_a_cell_does_no_reference_counting():
     assert all("NRT_incref" not in b and "NRT_decref" not in b for b in bodies)
 
 
-@pytest.mark.parametrize("reading", ["rules.stop_rule=total", "rules.memory=raw"])
+@pytest.mark.parametrize("reading", ["rules.stop_rule=total", "rules.memory=raw", "rules.update=sequential"])
 def test_numpy_step_refuses_readings_it_does_not_implement(reading):
     from chuteflow.kernels.numpy_step import numpy_advance
 

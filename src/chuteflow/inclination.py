@@ -103,7 +103,7 @@ def _relevant(config: Config) -> dict:
 
 
 #: rules options that change the stall inclination (keyed when not at their default)
-_READINGS = ("stop_rule", "memory")
+_READINGS = ("stop_rule", "memory", "update")
 
 
 def BoundaryKindsUseFriction(b) -> bool:  # noqa: N802 - small private predicate

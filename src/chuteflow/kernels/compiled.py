@@ -54,7 +54,7 @@ from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
-    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW,
+    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -1063,6 +1063,46 @@ def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solid
     return inflow, out
 
 
+@njit(**_ENTRY_OPTS)
+def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, want, dq, dkx, dky):
+    """``rules.update = sequential``: each step the inlet ghost row, then every cell in scan
+    order by the full rule (:func:`_cell`), reading the heights as the cells before it left them;
+    each transfer is applied at once. One thread: the order is the rule."""
+    ny, nx = Z.shape
+    zf = Z.reshape(-1)
+    left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
+    inflow = 0
+    out = 0
+    for s in range(nsteps):
+        step = step0 + s
+        last = want and s == nsteps - 1
+        # a column of the ghost row reads and feeds only its own column: emitting all of them
+        # and then applying them is the same as applying each at once
+        inflow += _inlet(Z, B, solid, vin, fp, ip, qin, tin)
+        for i in range(nx):
+            if qin[i] != 0:
+                if tin[i] >= 0:
+                    zf[tin[i]] += qin[i]
+                else:
+                    out += qin[i]
+                qin[i] = 0
+        for j in range(ny):
+            for i in range(nx):
+                a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
+                if last:
+                    dq[j, i] = a
+                    dkx[j, i] = kx
+                    dky[j, i] = ky
+                if a > 0:
+                    zf[j * nx + i] -= a
+                    t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step)
+                    if t < 0:
+                        out += a
+                    else:
+                        zf[t] += a
+    return inflow, out
+
+
 #: grids smaller than this run on one thread (results are the same on any number)
 PARALLEL_MIN_CELLS = 1 << 12
 
@@ -1094,6 +1134,23 @@ def held_bytes(ny: int, nx: int, nbands: int, window: int = _WINDOWS[0]) -> int:
     return nbands * per_band + 8 * (ny + 1) + 2 * nx * 8
 
 
+def _advance_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, diag):
+    ny, nx = Z.shape
+    want = diag is not None
+    shape = (ny, nx) if want else (1, 1)
+    dq = np.zeros(shape, dtype=np.int64)
+    dkx = np.zeros(shape, dtype=np.int32)
+    dky = np.zeros(shape, dtype=np.int32)
+    inflow, out = _run_sequential(Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip,
+                                  np.zeros(nx, dtype=np.int64), np.full(nx, -1, dtype=np.int64), want, dq, dkx, dky)
+    last_layout.update(bands=1, window=0, workers=1, held_bytes=2 * nx * 8, spilled=0)
+    if want:
+        diag["moved"] = dq
+        diag["hop_x"] = dkx
+        diag["hop_y"] = dky
+    return int(inflow), int(out)
+
+
 def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, diag=None,
             window=None, bands=None):
     """Advance the state arrays in place by ``nsteps`` steps; returns (inflow, outflow).
@@ -1109,6 +1166,8 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     ny, nx = Z.shape
     want = diag is not None
     shape = (ny, nx)
+    if ip[I_SEQUENTIAL] != 0:
+        return _advance_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, diag)
     L = int(window) if window is not None else _window_for.get(shape, _WINDOWS[0])
     L = max(1, L)
     W = 1 << (2 * L).bit_length()  # smallest power of two >= 2L + 1

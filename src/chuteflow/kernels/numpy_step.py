@@ -186,7 +186,8 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
     if p.solid_landing != 0 or p.solid_neighbour == 2:
         raise NotImplementedError("the NumPy yardstick implements solid_landing = 'walk_back' and "
                                   "solid_neighbour = 'own' or 'surface' only")
-    off = [name for name, on in (("rules.stop_rule = 'total'", p.stop_total), ("rules.memory = 'raw'", p.memory_raw))
+    off = [name for name, on in (("rules.stop_rule = 'total'", p.stop_total), ("rules.memory = 'raw'", p.memory_raw),
+                                 ("rules.update = 'sequential'", p.sequential))
            if on]
     if off:
         raise NotImplementedError(f"the NumPy yardstick implements the default readings only, not {', '.join(off)}")

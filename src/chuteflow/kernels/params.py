@@ -14,8 +14,8 @@ F_ALPHA, F_BETA, F_KEEP, F_DELTA, F_BODY, F_WALLF = range(6)
 N_F = 6
 (I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_STALL_RESET, I_LEFT, I_RIGHT, I_TOP, I_BOTTOM,
  I_INFLOW_Q, I_OUTFLOW_Q, I_SEED, I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR,
- I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW) = range(17)
-N_I = 17
+ I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL) = range(18)
+N_I = 18
 #: rules.solid_landing
 LAND_WALK_BACK, LAND_DEFLECT = 0, 1
 #: boundary.no_slip_rule
@@ -55,6 +55,7 @@ class StepParams:
     solid_neighbour: int = 0  # 0 own height, 1 its empty surface (= base), 2 its base + own depth
     stop_total: bool = False  # rules.stop_rule = 'total': a cell also moves while hop(beta (|v_x| + |v_y|)) >= 1
     memory_raw: bool = False  # rules.memory = 'raw': the memory carried to the next step is g, not v
+    sequential: bool = False  # rules.update = 'sequential': in place, in scan order, one thread
 
     @property
     def generic(self) -> bool:
@@ -88,6 +89,7 @@ class StepParams:
             solid_neighbour={"own": SOLID_SEEN_OWN, "surface": SOLID_SEEN_SURFACE,
                              "continue": SOLID_SEEN_CONTINUE}[r.solid_neighbour.value],
             stop_total=r.stop_rule.value == "total", memory_raw=r.memory.value == "raw",
+            sequential=r.update.value == "sequential",
         )
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -102,5 +104,5 @@ class StepParams:
         i[I_SOLID_LANDING], i[I_NO_SLIP_RULE] = self.solid_landing, self.no_slip_rule
         i[I_SOLID_NEIGHBOUR] = self.solid_neighbour
         i[I_STOP_TOTAL], i[I_GENERIC] = int(self.stop_total), int(self.generic)
-        i[I_MEMORY_RAW] = int(self.memory_raw)
+        i[I_MEMORY_RAW], i[I_SEQUENTIAL] = int(self.memory_raw), int(self.sequential)
         return f, i

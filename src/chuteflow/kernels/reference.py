@@ -224,7 +224,15 @@ class _Grid:
 
 
 def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams) -> StepResult:
-    """One synchronous step of the model (pure: the inputs are not modified)."""
+    """One step of the model (pure: the inputs are not modified).
+
+    Synchronous (default): every transfer from the heights at the start of the step, all
+    applied at the end. ``rules.update = sequential``: the inlet ghost row, then the cells in
+    scan order (row by row, x fastest), each reading the heights as the cells before it left
+    them and applying its transfer at once."""
+    sequential = p.sequential
+    if sequential:
+        Z = np.array(Z, dtype=np.int64, copy=True)  # updated in place as the scan goes
     g = _Grid(Z, B, solid, p)
     ny, nx = g.ny, g.nx
     new_vx = np.array(vx, dtype=np.float64, copy=True)
@@ -240,6 +248,8 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
         nonlocal outflow
         if target is None:
             outflow += amount
+        elif sequential:
+            Z.reshape(-1)[target] += amount
         else:
             deposits[target] = deposits.get(target, 0) + amount
 
@@ -325,7 +335,7 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
             if amount > 0:
                 moved[j, i] = amount
                 hop_x[j, i], hop_y[j, i] = kx, ky
-                deposits[cell] = deposits.get(cell, 0) - amount
+                deposit(cell, -amount)
                 deposit(g.landing(j, i, ky, kx, step), amount)
 
     new_Z = np.array(Z, dtype=np.int64, copy=True)

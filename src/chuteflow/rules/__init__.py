@@ -57,7 +57,7 @@ RULES: tuple[Rule, ...] = (
          ("rules.stalled_memory", "rules.memory", "boundary.no_slip_rule"), lambda c: c.rules.nu < 1.0,
          "v = grad + (1 - nu) v_prev, per grid point; no-slip wall cells per no_slip_rule"),
     Rule("transfer", "Eqs. (2)-(3)", "8. Transfer", ("height", "base", "vx", "vy"), ("height",),
-         ("rules.alpha", "rules.beta"), ("rules.rounding", "rules.stop_rule"), _always,
+         ("rules.alpha", "rules.beta"), ("rules.rounding", "rules.stop_rule", "rules.update"), _always,
          "alpha (|vx| + |vy|) moved hop(beta v) cells, capped by the material present"),
     Rule("landing", "section 2.3 (edges), obstacles", "9. Landing", ("solid",), ("height",), (),
          ("rules.solid_landing",), _always,

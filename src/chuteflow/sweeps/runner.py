@@ -77,7 +77,9 @@ def _run(task: PointTask, t0: float) -> PointResult:
     from chuteflow.sweeps.measures import FILL, PointRun, Snapshot
 
     overrides = {}
-    if task.threads == "worker":
+    if (task.config.get("rules") or {}).get("update") == "sequential":
+        pass  # the sequential update runs on one thread: its config refuses more
+    elif task.threads == "worker":
         overrides["run.threads"] = _worker_threads()
     elif task.threads is not None:
         overrides["run.threads"] = int(task.threads)
