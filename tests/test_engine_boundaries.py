@@ -252,3 +252,30 @@ def test_budget_is_exact_with_inflow_and_outflow(kernel):
         m.step(1)
         assert m.state.budget().error == 0
     assert m.state.inflow > 0 and m.state.outflow > 0
+
+
+@pytest.mark.parametrize("top", ["inflow_depth", "inflow_height"])
+def test_inflow_held_resets_row_0_and_counts_it_as_inflow(kernel, top):
+    # base 4..0, depth 2; row 0 held at depth (or height above its base) 10: the step starts
+    # by adding 8 to row 0 (counted as inflow), and the ghost row emits nothing; the next step
+    # adds back exactly what row 0 sent downstream
+    base = [4, 3, 2, 1, 0]
+    m = make_model([6, 5, 4, 3, 2], base=base, kernel=kernel,
+                   **{"boundary.top": top, f"boundary.{top}": 10.0, "boundary.inflow_rule": "held",
+                      "boundary.bottom": "no_flux"})
+    d = {}
+    m.step(1, diagnostics=d)
+    sent = int(d["moved"][0, 0])
+    assert m.state.inflow == units(8.0) and sent > 0
+    assert int(m.state.height[0, 0]) == units(14.0) - sent
+    m.step(1)
+    assert m.state.inflow == units(8.0) + sent
+    assert m.state.budget().error == 0
+
+
+def test_inflow_held_needs_a_depth_or_height_inlet():
+    from chuteflow.config import load_config
+    from chuteflow.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="boundary.inflow_rule = 'held' holds row 0"):
+        load_config("chute", overrides={"boundary.top": "inflow_gradient", "boundary.inflow_rule": "held"})

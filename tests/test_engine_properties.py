@@ -48,6 +48,8 @@ def cases(draw, max_side=7):
         "boundary.outflow_gradient": draw(st.floats(0.0, 20.0)),
         "run.seed": draw(st.integers(0, 2**40)),
     }
+    if top in ("inflow_depth", "inflow_height"):
+        opts["boundary.inflow_rule"] = draw(st.sampled_from(["ghost", "held"]))
     depth = np.array(draw(st.lists(st.floats(0.0, 30.0), min_size=ny * nx, max_size=ny * nx))).reshape(ny, nx)
     base_slope = draw(st.sampled_from([0.0, 0.0, 3.0, 12.0]))
     base = base_slope * (ny - 1 - np.arange(ny))[:, None] * np.ones((1, nx))

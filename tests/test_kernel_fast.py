@@ -57,6 +57,8 @@ def cases(draw, options=True):
                f"rules.stop_rule={draw(st.sampled_from(['axis', 'total']))}",
                f"rules.memory={draw(st.sampled_from(['corrected', 'raw']))}",
                f"rules.update={draw(st.sampled_from(['synchronous', 'synchronous', 'sequential']))}"]
+        if top in ("inflow_depth", "inflow_height"):
+            ov.append(f"boundary.inflow_rule={draw(st.sampled_from(['ghost', 'held']))}")
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     base = Model(cfg).state.base
@@ -151,6 +153,8 @@ RULE_SETS = {
     "raw_memory": ["rules.memory=raw", "boundary.top=inflow_depth", "boundary.bottom=free_outflow"],
     "sequential": ["rules.update=sequential", "boundary.top=inflow_height", "boundary.bottom=free_outflow",
                    "obstacle.kind=wedge", "obstacle.length=12", "obstacle.width=10"],
+    "held_inlet": ["boundary.top=inflow_depth", "boundary.inflow_rule=held", "boundary.bottom=free_outflow",
+                   "rules.base_slope=1.0"],
 }
 
 
@@ -247,11 +251,13 @@ def test_the_full_rule_of_a_cell_does_no_reference_counting():
     assert all("NRT_incref" not in b and "NRT_decref" not in b for b in bodies)
 
 
-@pytest.mark.parametrize("reading", ["rules.stop_rule=total", "rules.memory=raw", "rules.update=sequential"])
+@pytest.mark.parametrize("reading", ["rules.stop_rule=total", "rules.memory=raw", "rules.update=sequential",
+                                     "boundary.inflow_rule=held"])
 def test_numpy_step_refuses_readings_it_does_not_implement(reading):
     from chuteflow.kernels.numpy_step import numpy_advance
 
-    m = Model(load_config(None, overrides=["grid.nx=4", "grid.ny=4", reading]))
+    m = Model(load_config(None, overrides=["grid.nx=4", "grid.ny=4", "boundary.top=inflow_depth",
+                                           "boundary.bottom=free_outflow", reading]))
     s = m.state
     with pytest.raises(NotImplementedError, match=reading.split("=")[0]):
         numpy_advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, 1, m.params)

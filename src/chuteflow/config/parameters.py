@@ -80,6 +80,11 @@ class Update(str, Enum):
     sequential = "sequential"
 
 
+class InflowRule(str, Enum):
+    ghost = "ghost"
+    held = "held"
+
+
 class Incline(str, Enum):
     base = "base"
     body_force = "body_force"
@@ -123,6 +128,7 @@ class BoundaryConfig(_Section):
     inflow_gradient: float = _p(10.0, "slope from the inlet ghost row down to row 0, for top = 'inflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
     inflow_depth: float = _p(10.0, "material depth held in the inlet ghost row above its (extrapolated) base, for top = 'inflow_depth'", "h.u.", ge=0.0, le=1.0e6)
     inflow_height: float = _p(10.0, "surface height of the inlet ghost row above the base of row 0, for top = 'inflow_height'", "h.u.", ge=-1.0e6, le=1.0e6)
+    inflow_rule: InflowRule = _p(InflowRule.ghost, "how the inlet feeds (top = 'inflow_depth' or 'inflow_height'): the 'ghost' row above row 0 emits by the rules, or row 0 is 'held' at that depth/height at the start of each step (what that adds, or takes, is counted as inflow)", "")
     no_slip_rule: NoSlipRule = _p(NoSlipRule.no_memory, "reading of 'no slip' at no_slip wall cells: 'no_memory' (they answer only the current slope, without viscous memory) or 'zero' streamwise velocity", "")
     outflow_gradient: float = _p(10.0, "slope from the last row down to the outlet ghost row, for bottom = 'outflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
 
@@ -144,6 +150,9 @@ class BoundaryConfig(_Section):
             if kind in other:
                 where = "bottom" if edge == "top" else "top"
                 raise ValueError(f"boundary.{edge} = '{kind.value}': this kind is allowed only on the {where} edge")
+        if self.inflow_rule is InflowRule.held and self.top not in (BoundaryKind.inflow_depth, BoundaryKind.inflow_height):
+            raise ValueError(f"boundary.inflow_rule = 'held' holds row 0 at a depth or a height: boundary.top must be "
+                             f"'inflow_depth' or 'inflow_height', not '{self.top.value}'")
         return self
 
 

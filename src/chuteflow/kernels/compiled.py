@@ -54,7 +54,7 @@ from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
-    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL,
+    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -899,13 +899,29 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
 
 
 @njit(**_OPTS)
+def _hold_row(Z, B, solid, q):
+    """``boundary.inflow_rule = held``: the open cells of row 0 set to ``B + q`` (not below the
+    base); returns what that added (negative where it took material away)."""
+    added = 0
+    for i in range(Z.shape[1]):
+        if not solid[0, i]:
+            t = B[0, i] + q if q > 0 else B[0, i]
+            added += t - Z[0, i]
+            Z[0, i] = t
+    return added
+
+
+@njit(**_OPTS)
 def _inlet(Z, B, solid, vin, fp, ip, qin, tin):
-    """The inlet ghost row: emits from the heights at the start of the step (targets recorded)."""
+    """The inlet ghost row: emits from the heights at the start of the step (targets recorded).
+    With ``inflow_rule = held`` it holds row 0 instead and emits nothing."""
     ny, nx = Z.shape
     top = ip[I_TOP]
     total = 0
     if not (top == INFLOW_GRADIENT or top == INFLOW_DEPTH or top == INFLOW_HEIGHT):
         return 0
+    if ip[I_INFLOW_HELD] != 0:
+        return _hold_row(Z, B, solid, ip[I_INFLOW_Q])
     alpha, beta, keep, body = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_BODY]
     rounding = ip[I_ROUNDING]
     for i in range(nx):

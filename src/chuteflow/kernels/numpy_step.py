@@ -187,7 +187,8 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
         raise NotImplementedError("the NumPy yardstick implements solid_landing = 'walk_back' and "
                                   "solid_neighbour = 'own' or 'surface' only")
     off = [name for name, on in (("rules.stop_rule = 'total'", p.stop_total), ("rules.memory = 'raw'", p.memory_raw),
-                                 ("rules.update = 'sequential'", p.sequential))
+                                 ("rules.update = 'sequential'", p.sequential),
+                                 ("boundary.inflow_rule = 'held'", p.inflow_held))
            if on]
     if off:
         raise NotImplementedError(f"the NumPy yardstick implements the default readings only, not {', '.join(off)}")

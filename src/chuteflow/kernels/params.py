@@ -14,8 +14,8 @@ F_ALPHA, F_BETA, F_KEEP, F_DELTA, F_BODY, F_WALLF = range(6)
 N_F = 6
 (I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_STALL_RESET, I_LEFT, I_RIGHT, I_TOP, I_BOTTOM,
  I_INFLOW_Q, I_OUTFLOW_Q, I_SEED, I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR,
- I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL) = range(18)
-N_I = 18
+ I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD) = range(19)
+N_I = 19
 #: rules.solid_landing
 LAND_WALK_BACK, LAND_DEFLECT = 0, 1
 #: boundary.no_slip_rule
@@ -56,6 +56,7 @@ class StepParams:
     stop_total: bool = False  # rules.stop_rule = 'total': a cell also moves while hop(beta (|v_x| + |v_y|)) >= 1
     memory_raw: bool = False  # rules.memory = 'raw': the memory carried to the next step is g, not v
     sequential: bool = False  # rules.update = 'sequential': in place, in scan order, one thread
+    inflow_held: bool = False  # boundary.inflow_rule = 'held': row 0 reset to B + inflow_q each step
 
     @property
     def generic(self) -> bool:
@@ -89,7 +90,7 @@ class StepParams:
             solid_neighbour={"own": SOLID_SEEN_OWN, "surface": SOLID_SEEN_SURFACE,
                              "continue": SOLID_SEEN_CONTINUE}[r.solid_neighbour.value],
             stop_total=r.stop_rule.value == "total", memory_raw=r.memory.value == "raw",
-            sequential=r.update.value == "sequential",
+            sequential=r.update.value == "sequential", inflow_held=b.inflow_rule.value == "held",
         )
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -105,4 +106,5 @@ class StepParams:
         i[I_SOLID_NEIGHBOUR] = self.solid_neighbour
         i[I_STOP_TOTAL], i[I_GENERIC] = int(self.stop_total), int(self.generic)
         i[I_MEMORY_RAW], i[I_SEQUENTIAL] = int(self.memory_raw), int(self.sequential)
+        i[I_INFLOW_HELD] = int(self.inflow_held)
         return f, i

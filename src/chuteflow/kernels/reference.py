@@ -231,8 +231,15 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
     scan order (row by row, x fastest), each reading the heights as the cells before it left
     them and applying its transfer at once."""
     sequential = p.sequential
-    if sequential:
+    if sequential or p.inflow_held:
         Z = np.array(Z, dtype=np.int64, copy=True)  # updated in place as the scan goes
+    held = 0
+    if p.inflow_held:  # boundary.inflow_rule = held: row 0 at its depth/height before the step
+        for i in range(Z.shape[1]):
+            if not solid[0, i]:
+                target = max(int(B[0, i]) + p.inflow_q, int(B[0, i]))
+                held += target - int(Z[0, i])
+                Z[0, i] = target
     g = _Grid(Z, B, solid, p)
     ny, nx = g.ny, g.nx
     new_vx = np.array(vx, dtype=np.float64, copy=True)
@@ -242,7 +249,7 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
     hop_x = np.zeros((ny, nx), dtype=np.int32)
     hop_y = np.zeros((ny, nx), dtype=np.int32)
     deposits = {}  # flat index -> change, in Python integers
-    inflow = outflow = 0
+    inflow, outflow = held, 0
 
     def deposit(target, amount):
         nonlocal outflow
@@ -254,7 +261,7 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
             deposits[target] = deposits.get(target, 0) + amount
 
     # the inlet ghost row (row -1) behaves as one more row of cells with an endless supply
-    if g.top in _INFLOW:
+    if g.top in _INFLOW and not p.inflow_held:
         for i in range(nx):
             if solid[0, i]:
                 new_vin[i] = 0.0
