@@ -279,3 +279,44 @@ def test_inflow_held_needs_a_depth_or_height_inlet():
 
     with pytest.raises(ConfigError, match="boundary.inflow_rule = 'held' holds row 0"):
         load_config("chute", overrides={"boundary.top": "inflow_gradient", "boundary.inflow_rule": "held"})
+
+
+def test_stress_free_face_reflects_about_the_outer_face(kernel):
+    # cell 3 at 20 drops 10 toward +x: hop 5 -> 8. About the centre of the last cell (x = 4):
+    # 2*4 - 8 = 0; about its outer face (x = 4.5): 2*5 - 1 - 8 = 1
+    z = row([10, 10, 11, 20, 10])
+    moved = units(0.1 * 10) / SCALE
+    for rule, lands in (("centre", 0), ("face", 1)):
+        m = make_model(z, kernel=kernel, **{"boundary.left": "stress_free", "boundary.right": "stress_free",
+                                            "boundary.stress_free_rule": rule})
+        step1(m)
+        assert m.state.surface()[0, lands] == pytest.approx(10 + moved, abs=0), rule
+        assert m.state.budget().error == 0
+
+
+def test_stress_free_face_ghost_is_the_edge_cell_itself(kernel):
+    # left edge cell at 14, x=1 at 10: about the face the ghost is the cell itself (14), so
+    # only the drop of 4 toward +x counts: always hop +2 (about the centre: a tie, see above)
+    opts = {"boundary.left": "stress_free", "boundary.right": "stress_free", "boundary.stress_free_rule": "face"}
+    hops = {int(step1(make_model(row([14, 10, 10, 10, 10]), kernel=kernel, **opts, **{"run.seed": s}))["hop_x"][0, 0])
+            for s in range(8)}
+    assert hops == {2}
+
+
+@pytest.mark.parametrize("wall", ["no_flux", "wall_friction", "no_slip"])
+def test_no_flux_transverse_stops_flow_away_from_the_wall(kernel, wall):
+    # edge cell at 14 over 10: 'toward' (ghost at its own height) lets it flow away from the
+    # wall (hop +2); 'transverse' zeroes its component across the wall: it stays
+    for rule, hop in (("toward", 2), ("transverse", 0)):
+        m = make_model(row([14, 10, 10, 10, 10]), kernel=kernel,
+                       **{"boundary.left": wall, "boundary.right": wall, "boundary.no_flux_rule": rule})
+        d = step1(m)
+        assert d["hop_x"][0, 0] == hop and (d["moved"][0, 0] > 0) == (hop != 0), rule
+
+
+def test_no_flux_transverse_on_a_streamwise_edge(kernel):
+    # column: row 0 at 14 over 10 with a no_flux top: it flows downstream under 'toward' only
+    for rule, hop in (("toward", 2), ("transverse", 0)):
+        m = make_model([14, 10, 10, 10, 10], kernel=kernel,
+                       **{"boundary.top": "no_flux", "boundary.bottom": "no_flux", "boundary.no_flux_rule": rule})
+        assert step1(m)["hop_y"][0, 0] == hop, rule

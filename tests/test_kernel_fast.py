@@ -56,7 +56,9 @@ def cases(draw, options=True):
                f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}",
                f"rules.stop_rule={draw(st.sampled_from(['axis', 'total']))}",
                f"rules.memory={draw(st.sampled_from(['corrected', 'raw']))}",
-               f"rules.update={draw(st.sampled_from(['synchronous', 'synchronous', 'sequential']))}"]
+               f"rules.update={draw(st.sampled_from(['synchronous', 'synchronous', 'sequential']))}",
+               f"boundary.no_flux_rule={draw(st.sampled_from(['toward', 'transverse']))}",
+               f"boundary.stress_free_rule={draw(st.sampled_from(['centre', 'face']))}"]
         if top in ("inflow_depth", "inflow_height"):
             ov.append(f"boundary.inflow_rule={draw(st.sampled_from(['ghost', 'held']))}")
     cfg = load_config(None, overrides=ov)
@@ -153,6 +155,11 @@ RULE_SETS = {
     "raw_memory": ["rules.memory=raw", "boundary.top=inflow_depth", "boundary.bottom=free_outflow"],
     "sequential": ["rules.update=sequential", "boundary.top=inflow_height", "boundary.bottom=free_outflow",
                    "obstacle.kind=wedge", "obstacle.length=12", "obstacle.width=10"],
+    "face_transverse": ["boundary.left=stress_free", "boundary.right=no_slip", "boundary.top=stress_free",
+                        "boundary.bottom=stress_free", "boundary.stress_free_rule=face",
+                        "boundary.no_flux_rule=transverse", "rules.beta=2.0"],
+    "face_fast_path": ["boundary.left=stress_free", "boundary.right=stress_free", "boundary.top=stress_free",
+                       "boundary.bottom=free_outflow", "boundary.stress_free_rule=face", "rules.beta=2.0"],
     "held_inlet": ["boundary.top=inflow_depth", "boundary.inflow_rule=held", "boundary.bottom=free_outflow",
                    "rules.base_slope=1.0"],
 }
@@ -252,7 +259,8 @@ def test_the_full_rule_of_a_cell_does_no_reference_counting():
 
 
 @pytest.mark.parametrize("reading", ["rules.stop_rule=total", "rules.memory=raw", "rules.update=sequential",
-                                     "boundary.inflow_rule=held"])
+                                     "boundary.inflow_rule=held", "boundary.no_flux_rule=transverse",
+                                     "boundary.stress_free_rule=face"])
 def test_numpy_step_refuses_readings_it_does_not_implement(reading):
     from chuteflow.kernels.numpy_step import numpy_advance
 

@@ -88,8 +88,8 @@ def _relevant(config: Config) -> dict:
     r, b = config.rules, config.boundary
     # readings of open points added after the shipped stall values: keyed only when not the
     # default, so that the keys (and the shipped values) of default configurations stay valid
-    readings = {k: getattr(r, k).value for k in _READINGS
-                if getattr(r, k) != type(r).model_fields[k].default}
+    readings = {k: getattr(sec, k).value for sec, keys in ((r, _READINGS["rules"]), (b, _READINGS["boundary"]))
+                for k in keys if getattr(sec, k) != type(sec).model_fields[k].default}
     return readings | {
         "alpha": r.alpha, "beta": r.beta, "nu": r.nu, "delta": r.delta,
         "rough_bottom": r.rough_bottom, "rough_rule": r.rough_rule.value if r.rough_bottom else None,
@@ -102,8 +102,9 @@ def _relevant(config: Config) -> dict:
     }
 
 
-#: rules options that change the stall inclination (keyed when not at their default)
-_READINGS = ("stop_rule", "memory", "update")
+#: options that change the stall inclination (keyed when not at their default); the boundary
+#: ones read the X edges, which the probe copies
+_READINGS = {"rules": ("stop_rule", "memory", "update"), "boundary": ("no_flux_rule", "stress_free_rule")}
 
 
 def BoundaryKindsUseFriction(b) -> bool:  # noqa: N802 - small private predicate
@@ -184,6 +185,7 @@ class _Probe:
         rules = {k: v for k, v in config.rules.model_dump(mode="json").items()}
         rules.update(phi=0.0, base_slope=0.0, g0=0.0)
         bnd = {"left": config.boundary.left.value, "right": config.boundary.right.value}
+        bnd.update({k: getattr(config.boundary, k).value for k in _READINGS["boundary"]})
         if self.incline == "base" and fed:
             bnd.update(top="inflow_depth", bottom="free_outflow", inflow_depth=depth)
         elif self.incline == "base":

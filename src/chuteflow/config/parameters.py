@@ -85,6 +85,16 @@ class InflowRule(str, Enum):
     held = "held"
 
 
+class NoFluxRule(str, Enum):
+    toward = "toward"
+    transverse = "transverse"
+
+
+class StressFreeRule(str, Enum):
+    centre = "centre"
+    face = "face"
+
+
 class Incline(str, Enum):
     base = "base"
     body_force = "body_force"
@@ -129,6 +139,8 @@ class BoundaryConfig(_Section):
     inflow_depth: float = _p(10.0, "material depth held in the inlet ghost row above its (extrapolated) base, for top = 'inflow_depth'", "h.u.", ge=0.0, le=1.0e6)
     inflow_height: float = _p(10.0, "surface height of the inlet ghost row above the base of row 0, for top = 'inflow_height'", "h.u.", ge=-1.0e6, le=1.0e6)
     inflow_rule: InflowRule = _p(InflowRule.ghost, "how the inlet feeds (top = 'inflow_depth' or 'inflow_height'): the 'ghost' row above row 0 emits by the rules, or row 0 is 'held' at that depth/height at the start of each step (what that adds, or takes, is counted as inflow)", "")
+    no_flux_rule: NoFluxRule = _p(NoFluxRule.toward, "reading of 'fixing gradients transverse to a wall to be zero' at no_flux, wall_friction and no_slip edges: 'toward' (the ghost beyond the edge at the edge cell's own height: no drop toward the wall, the cell may still flow away from it) or 'transverse' (the edge cell's whole component across the edge, slope and velocity, is zero: no flow toward or away)", "")
+    stress_free_rule: StressFreeRule = _p(StressFreeRule.centre, "where a stress_free edge reflects: about the 'centre' of the edge cell (ghost = the cell one inside, a hop to -1 lands on 1) or about its outer 'face' (ghost = the edge cell itself, a hop to -1 lands on 0)", "")
     no_slip_rule: NoSlipRule = _p(NoSlipRule.no_memory, "reading of 'no slip' at no_slip wall cells: 'no_memory' (they answer only the current slope, without viscous memory) or 'zero' streamwise velocity", "")
     outflow_gradient: float = _p(10.0, "slope from the last row down to the outlet ghost row, for bottom = 'outflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
 

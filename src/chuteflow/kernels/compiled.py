@@ -54,7 +54,7 @@ from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
-    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD,
+    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD, I_NO_FLUX_TRANSVERSE, STRESS_FREE_FACE,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -241,6 +241,13 @@ def _map(t, n, lo, hi):
                     return t if t < n else p - t
                 t = -t
                 continue
+            if lo == STRESS_FREE_FACE:  # about the edge cell's outer face: -1 lands on 0
+                if hi == STRESS_FREE_FACE:
+                    p = 2 * n
+                    t = t % p
+                    return t if t < n else p - 1 - t
+                t = -1 - t
+                continue
             return 0
         if hi == PERIODIC:
             return t % n
@@ -252,6 +259,13 @@ def _map(t, n, lo, hi):
                 t = t % p
                 return t if t < n else p - t
             t = 2 * (n - 1) - t
+            continue
+        if hi == STRESS_FREE_FACE:
+            if lo == STRESS_FREE_FACE:
+                p = 2 * n
+                t = t % p
+                return t if t < n else p - 1 - t
+            t = 2 * n - 1 - t
             continue
         return n - 1
 
@@ -323,6 +337,12 @@ def _seen(Z, B, solid, jn, i_n, zc, bc, mode):
         if mode == SOLID_SEEN_CONTINUE:
             return B[jn, i_n] + (zc - bc)
     return Z[jn, i_n]
+
+
+@njit(**_OPTS)
+def _is_wall(kind):
+    """The edge kinds that are no-flux walls (no_flux, and wall_friction and no_slip, which add to it)."""
+    return kind == NO_FLUX or kind == WALL_FRICTION or kind == NO_SLIP
 
 
 @njit(**_OPTS)
@@ -452,6 +472,13 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     wy = gy + keep * vy[j, i]
     if (i == 0 and left == NO_SLIP) or (i == nx - 1 and right == NO_SLIP):
         wy = 0.0 if ip[I_NO_SLIP_RULE] == NO_SLIP_ZERO else gy
+    if ip[I_NO_FLUX_TRANSVERSE] != 0:  # no slope and no motion across a wall at its edge cells
+        if (i == 0 and _is_wall(left)) or (i == nx - 1 and _is_wall(right)):
+            gx = 0.0
+            wx = 0.0
+        if (j == 0 and top == NO_FLUX) or (j == ny - 1 and bottom == NO_FLUX):
+            gy = 0.0
+            wy = 0.0
     # --- transfer (Eqs. 2-3)
     amount, kx, ky = _transfer(wx, wy, zc - B[j, i], alpha, beta, rounding)
     if amount == 0 and ip[I_STOP_TOTAL] != 0 and _hop(beta * wx, rounding) == 0 and _hop(beta * wy, rounding) == 0:

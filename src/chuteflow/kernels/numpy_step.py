@@ -188,7 +188,9 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
                                   "solid_neighbour = 'own' or 'surface' only")
     off = [name for name, on in (("rules.stop_rule = 'total'", p.stop_total), ("rules.memory = 'raw'", p.memory_raw),
                                  ("rules.update = 'sequential'", p.sequential),
-                                 ("boundary.inflow_rule = 'held'", p.inflow_held))
+                                 ("boundary.inflow_rule = 'held'", p.inflow_held),
+                                 ("boundary.no_flux_rule = 'transverse'", p.no_flux_transverse),
+                                 ("boundary.stress_free_rule = 'face'", p.stress_free_face))
            if on]
     if off:
         raise NotImplementedError(f"the NumPy yardstick implements the default readings only, not {', '.join(off)}")

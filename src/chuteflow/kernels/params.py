@@ -14,12 +14,15 @@ F_ALPHA, F_BETA, F_KEEP, F_DELTA, F_BODY, F_WALLF = range(6)
 N_F = 6
 (I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_STALL_RESET, I_LEFT, I_RIGHT, I_TOP, I_BOTTOM,
  I_INFLOW_Q, I_OUTFLOW_Q, I_SEED, I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR,
- I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD) = range(19)
-N_I = 19
+ I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD, I_NO_FLUX_TRANSVERSE) = range(20)
+N_I = 20
 #: rules.solid_landing
 LAND_WALK_BACK, LAND_DEFLECT = 0, 1
 #: boundary.no_slip_rule
 NO_SLIP_ZERO, NO_SLIP_NO_MEMORY = 0, 1
+#: the compiled kernel's code of a stress_free edge under boundary.stress_free_rule = face (a code
+#: no BoundaryKind has: the kernel's mirror-ghost and reflection rules then take the face reading)
+STRESS_FREE_FACE = len(CODES)
 #: rules.solid_neighbour
 SOLID_SEEN_OWN, SOLID_SEEN_SURFACE, SOLID_SEEN_CONTINUE = 0, 1, 2
 
@@ -57,12 +60,14 @@ class StepParams:
     memory_raw: bool = False  # rules.memory = 'raw': the memory carried to the next step is g, not v
     sequential: bool = False  # rules.update = 'sequential': in place, in scan order, one thread
     inflow_held: bool = False  # boundary.inflow_rule = 'held': row 0 reset to B + inflow_q each step
+    no_flux_transverse: bool = False  # boundary.no_flux_rule = 'transverse': wall cells' component across it = 0
+    stress_free_face: bool = False  # boundary.stress_free_rule = 'face': mirror about the edge cell's face
 
     @property
     def generic(self) -> bool:
         """Whether a reading the compiled kernel's vector loops do not implement is on: every
         cell then takes the full rule of one cell (slower, the same results)."""
-        return self.stop_total or self.memory_raw
+        return self.stop_total or self.memory_raw or self.no_flux_transverse
 
     @classmethod
     def from_config(cls, config) -> "StepParams":
@@ -91,6 +96,7 @@ class StepParams:
                              "continue": SOLID_SEEN_CONTINUE}[r.solid_neighbour.value],
             stop_total=r.stop_rule.value == "total", memory_raw=r.memory.value == "raw",
             sequential=r.update.value == "sequential", inflow_held=b.inflow_rule.value == "held",
+            no_flux_transverse=b.no_flux_rule.value == "transverse", stress_free_face=b.stress_free_rule.value == "face",
         )
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -100,11 +106,14 @@ class StepParams:
         i = np.zeros(N_I, dtype=np.int64)
         i[I_ROUGH], i[I_ROUGH_RULE], i[I_ROUNDING] = int(self.rough), self.rough_rule, self.rounding
         i[I_STALL_RESET] = int(self.stall_reset)
-        i[I_LEFT], i[I_RIGHT], i[I_TOP], i[I_BOTTOM] = self.left, self.right, self.top, self.bottom
+        edges = (self.left, self.right, self.top, self.bottom)
+        if self.stress_free_face:
+            edges = tuple(STRESS_FREE_FACE if e == CODES[BoundaryKind.stress_free] else e for e in edges)
+        i[I_LEFT], i[I_RIGHT], i[I_TOP], i[I_BOTTOM] = edges
         i[I_INFLOW_Q], i[I_OUTFLOW_Q], i[I_SEED] = self.inflow_q, self.outflow_q, self.seed
         i[I_SOLID_LANDING], i[I_NO_SLIP_RULE] = self.solid_landing, self.no_slip_rule
         i[I_SOLID_NEIGHBOUR] = self.solid_neighbour
         i[I_STOP_TOTAL], i[I_GENERIC] = int(self.stop_total), int(self.generic)
         i[I_MEMORY_RAW], i[I_SEQUENTIAL] = int(self.memory_raw), int(self.sequential)
-        i[I_INFLOW_HELD] = int(self.inflow_held)
+        i[I_INFLOW_HELD], i[I_NO_FLUX_TRANSVERSE] = int(self.inflow_held), int(self.no_flux_transverse)
         return f, i

@@ -23,6 +23,7 @@ _MASK = (1 << 64) - 1
 _KIND = {code: kind for kind, code in CODES.items()}
 _INFLOW = {BoundaryKind.inflow_gradient, BoundaryKind.inflow_depth, BoundaryKind.inflow_height}
 _OUTLET = {BoundaryKind.outflow_gradient, BoundaryKind.free_outflow}
+_WALLS = {BoundaryKind.no_flux, BoundaryKind.wall_friction, BoundaryKind.no_slip}
 
 
 def splitmix(z: int) -> int:
@@ -109,12 +110,15 @@ def total_slope_hop(wx: float, wy: float, beta: float, rounding: int, coin) -> t
     return 0, (1 if wy > 0.0 else -1)
 
 
-def wrap_into(t: int, n: int, low: BoundaryKind, high: BoundaryKind):
-    """Where an index ``t`` outside [0, n) ends up; ``None`` if it left through an outlet."""
+def wrap_into(t: int, n: int, low: BoundaryKind, high: BoundaryKind, face: bool = False):
+    """Where an index ``t`` outside [0, n) ends up; ``None`` if it left through an outlet.
+    ``face``: stress-free edges reflect about the edge cell's outer face, not its centre."""
     while not 0 <= t < n:
         if t < 0:
             if low is BoundaryKind.periodic:
                 t %= n
+            elif low is BoundaryKind.stress_free and face:
+                t = -1 - t  # the face at -1/2: -1 lands on 0
             elif low is BoundaryKind.stress_free and n > 1:
                 t = -t  # reflected back an equal distance
             else:
@@ -124,6 +128,8 @@ def wrap_into(t: int, n: int, low: BoundaryKind, high: BoundaryKind):
                 t %= n
             elif high in _OUTLET:
                 return None
+            elif high is BoundaryKind.stress_free and face:
+                t = 2 * n - 1 - t
             elif high is BoundaryKind.stress_free and n > 1:
                 t = 2 * (n - 1) - t
             else:
@@ -146,6 +152,8 @@ class _Grid:
             kind = self.left if i < 0 else self.right
             if kind is BoundaryKind.periodic:
                 i %= nx
+            elif kind is BoundaryKind.stress_free and self.p.stress_free_face:
+                return own  # the mirror of the edge cell about its face is the cell itself
             elif kind is BoundaryKind.stress_free and nx > 1:
                 i = 1 if i < 0 else nx - 2
             else:
@@ -153,6 +161,8 @@ class _Grid:
         if j < 0:
             if self.top is BoundaryKind.periodic:
                 j %= ny
+            elif self.top is BoundaryKind.stress_free and self.p.stress_free_face:
+                return own
             elif self.top is BoundaryKind.stress_free and ny > 1:
                 j = 1
             elif self.top in _INFLOW:
@@ -162,6 +172,8 @@ class _Grid:
         elif j >= ny:
             if self.bottom is BoundaryKind.periodic:
                 j %= ny
+            elif self.bottom is BoundaryKind.stress_free and self.p.stress_free_face:
+                return own
             elif self.bottom is BoundaryKind.stress_free and ny > 1:
                 j = ny - 2
             elif self.bottom is BoundaryKind.outflow_gradient:
@@ -196,8 +208,8 @@ class _Grid:
         open cell (first back toward the side the hop came from, a coin if it has no x part);
         else, and as the fallback, the hop is walked back along its line.
         """
-        ty = wrap_into(j + ky, self.ny, self.top, self.bottom)
-        tx = wrap_into(i + kx, self.nx, self.left, self.right)
+        ty = wrap_into(j + ky, self.ny, self.top, self.bottom, self.p.stress_free_face)
+        tx = wrap_into(i + kx, self.nx, self.left, self.right, self.p.stress_free_face)
         if ty is None or tx is None:
             return None
         if not self.solid[ty, tx]:
@@ -209,15 +221,15 @@ class _Grid:
                 first = 1 if random_word(self.p.seed, step, j * self.nx + i, DEFLECT) & 1 else -1
             for side in (first, -first):
                 for m in range(1, self.nx):
-                    x = wrap_into(tx + side * m, self.nx, self.left, self.right)
+                    x = wrap_into(tx + side * m, self.nx, self.left, self.right, self.p.stress_free_face)
                     if not self.solid[ty, x]:
                         return ty * self.nx + x
         longest = max(abs(kx), abs(ky))
         for m in range(longest - 1, 0, -1):
             sx = int(math.copysign((abs(kx) * m) // longest, kx)) if kx else 0
             sy = int(math.copysign((abs(ky) * m) // longest, ky)) if ky else 0
-            ty = wrap_into(j + sy, self.ny, self.top, self.bottom)
-            tx = wrap_into(i + sx, self.nx, self.left, self.right)
+            ty = wrap_into(j + sy, self.ny, self.top, self.bottom, self.p.stress_free_face)
+            tx = wrap_into(i + sx, self.nx, self.left, self.right, self.p.stress_free_face)
             if ty is not None and tx is not None and not self.solid[ty, tx]:
                 return ty * self.nx + tx
         return j * self.nx + i
@@ -274,7 +286,7 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
             if k < 1:
                 continue
             amount = int(p.alpha * abs(w) * SCALE)
-            row = wrap_into(k - 1, ny, g.top, g.bottom)
+            row = wrap_into(k - 1, ny, g.top, g.bottom, p.stress_free_face)
             inflow += amount
             if row is None:
                 deposit(None, amount)
@@ -324,6 +336,11 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
             wy = gy + p.keep * float(vy[j, i])
             if on_no_slip_wall:
                 wy = 0.0 if p.no_slip_rule == 0 else gy  # 'zero' or 'no_memory'
+            if p.no_flux_transverse:  # no slope and no motion across a wall at its edge cells
+                if (i == 0 and g.left in _WALLS) or (i == nx - 1 and g.right in _WALLS):
+                    gx = wx = 0.0
+                if (j == 0 and g.top is BoundaryKind.no_flux) or (j == ny - 1 and g.bottom is BoundaryKind.no_flux):
+                    gy = wy = 0.0
             # transfer, Eqs. (2)-(3)
             kx = hop_length(p.beta * wx, p.rounding)
             ky = hop_length(p.beta * wy, p.rounding)

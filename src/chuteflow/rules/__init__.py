@@ -70,7 +70,8 @@ RULES: tuple[Rule, ...] = (
     Rule("outflow", "section 2.3", "Boundaries", ("height",), ("height",),
          ("boundary.bottom", "boundary.outflow_gradient"), (), _edge("outflow_gradient", "free_outflow"),
          "downstream ghost row lower than the last; what hops past it leaves, counted"),
-    Rule("edges", "section 2.3", "Boundaries", ("height",), (), ("boundary.left", "boundary.right"), (),
+    Rule("edges", "section 2.3", "Boundaries", ("height",), (), ("boundary.left", "boundary.right"),
+         ("boundary.no_flux_rule", "boundary.stress_free_rule"),
          _always, "periodic, no_flux, stress_free, wall_friction or no_slip per X edge (and Y edges)"),
 )
 
