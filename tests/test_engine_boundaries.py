@@ -320,3 +320,50 @@ def test_no_flux_transverse_on_a_streamwise_edge(kernel):
         m = make_model([14, 10, 10, 10, 10], kernel=kernel,
                        **{"boundary.top": "no_flux", "boundary.bottom": "no_flux", "boundary.no_flux_rule": rule})
         assert step1(m)["hop_y"][0, 0] == hop, rule
+
+
+@pytest.mark.parametrize("base_slope", [9.0, 16.6, 40.0])
+def test_steep_chute_never_builds_a_deposit_at_a_free_outlet(base_slope):
+    # The chute preset (inlet depth 10) on bases steeper than the stall slope (8.07): material
+    # must fall off the end "without slowing down" (section 2.3). The old ghost continued the
+    # surface slope of the last two rows, so once material piled on the last row its slope fell
+    # below the stall slope and a deposit grew back from the outlet (206 h.u. deep after 1500
+    # steps at 75x75, base slope 16.6). Here: nothing near the outlet is deeper than the flow
+    # upstream, and the volume stops growing (what enters leaves)
+    from chuteflow.config import load_config
+    from chuteflow.model import Model
+
+    m = Model(load_config("chute", overrides={"grid.nx": 6, "grid.ny": 45, "rules.base_slope": base_slope,
+                                              "run.threads": 1}))
+    assert m.config.boundary.free_outflow_rule.value == "steeper"  # the default
+    m.step(1000)
+    v0, in0 = m.state.volume(), m.state.inflow
+    m.step(500)
+    d = m.state.depth()
+    assert d[-8:].max() <= d[8:-8].max() + 1.0
+    assert abs(m.state.volume() - v0) <= 0.02 * (m.state.inflow - in0)
+    assert m.state.budget().error == 0
+
+
+def test_free_outflow_ghost_carries_the_depth_of_the_row_above(kernel):
+    # base 8, 4, 0 with depths 1, 1, 5: material piled on the last row. The ghost is the depth
+    # of the row above (1) on the base continued (-4): drop 5 - (-3) = 8, hop 4, alpha*8 = 0.8
+    # leaves. (The old ghost continued the surface slope 5 - 5 = 0: nothing left, it clogged.)
+    m = make_model([9, 5, 5], base=[8, 4, 0], kernel=kernel,
+                   **{"boundary.top": "no_flux", "boundary.bottom": "free_outflow"})
+    d = step1(m)
+    assert (d["hop_y"][2, 0], d["moved"][2, 0]) == (4, units(0.8))
+    assert m.state.outflow == units(0.8) and m.state.budget().error == 0
+
+
+def test_the_continue_reading_of_free_outflow_still_clogs():
+    # the old ghost, kept as boundary.free_outflow_rule = continue: on the same steep chute a
+    # deposit grows back from the outlet (the defect the default reading fixes)
+    from chuteflow.config import load_config
+    from chuteflow.model import Model
+
+    m = Model(load_config("chute", overrides={"grid.nx": 6, "grid.ny": 45, "rules.base_slope": 16.6,
+                                              "boundary.free_outflow_rule": "continue", "run.threads": 1}))
+    m.step(1500)
+    d = m.state.depth()
+    assert d[-8:].max() > 100.0  # h.u., against an inlet depth of 10

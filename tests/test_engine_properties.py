@@ -43,6 +43,7 @@ def cases(draw, max_side=7):
         "rules.update": draw(st.sampled_from(["synchronous", "synchronous", "sequential"])),
         "boundary.no_flux_rule": draw(st.sampled_from(["toward", "transverse"])),
         "boundary.stress_free_rule": draw(st.sampled_from(["centre", "face"])),
+        "boundary.free_outflow_rule": draw(st.sampled_from(["steeper", "continue"])),
         "boundary.left": left, "boundary.right": right, "boundary.top": top, "boundary.bottom": bottom,
         "boundary.inflow_gradient": draw(st.floats(0.0, 20.0)),
         "boundary.inflow_depth": draw(st.floats(0.0, 20.0)),

@@ -58,7 +58,8 @@ def cases(draw, options=True):
                f"rules.memory={draw(st.sampled_from(['corrected', 'raw']))}",
                f"rules.update={draw(st.sampled_from(['synchronous', 'synchronous', 'sequential']))}",
                f"boundary.no_flux_rule={draw(st.sampled_from(['toward', 'transverse']))}",
-               f"boundary.stress_free_rule={draw(st.sampled_from(['centre', 'face']))}"]
+               f"boundary.stress_free_rule={draw(st.sampled_from(['centre', 'face']))}",
+               f"boundary.free_outflow_rule={draw(st.sampled_from(['steeper', 'continue']))}"]
         if top in ("inflow_depth", "inflow_height"):
             ov.append(f"boundary.inflow_rule={draw(st.sampled_from(['ghost', 'held']))}")
     cfg = load_config(None, overrides=ov)
@@ -160,6 +161,8 @@ RULE_SETS = {
                         "boundary.no_flux_rule=transverse", "rules.beta=2.0"],
     "face_fast_path": ["boundary.left=stress_free", "boundary.right=stress_free", "boundary.top=stress_free",
                        "boundary.bottom=free_outflow", "boundary.stress_free_rule=face", "rules.beta=2.0"],
+    "outflow_continue": ["boundary.top=inflow_depth", "boundary.bottom=free_outflow",
+                         "boundary.free_outflow_rule=continue", "rules.base_slope=1.5"],
     "held_inlet": ["boundary.top=inflow_depth", "boundary.inflow_rule=held", "boundary.bottom=free_outflow",
                    "rules.base_slope=1.0"],
 }
@@ -260,7 +263,7 @@ def test_the_full_rule_of_a_cell_does_no_reference_counting():
 
 @pytest.mark.parametrize("reading", ["rules.stop_rule=total", "rules.memory=raw", "rules.update=sequential",
                                      "boundary.inflow_rule=held", "boundary.no_flux_rule=transverse",
-                                     "boundary.stress_free_rule=face"])
+                                     "boundary.stress_free_rule=face", "boundary.free_outflow_rule=continue"])
 def test_numpy_step_refuses_readings_it_does_not_implement(reading):
     from chuteflow.kernels.numpy_step import numpy_advance
 

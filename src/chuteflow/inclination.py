@@ -74,7 +74,7 @@ from pathlib import Path
 
 from chuteflow.config import Config, config_from_dict
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3  # 3: the free-outflow ghost of the probe carries the depth of the row above
 PROTOCOL_SEED = 20260101
 DEFAULTS = dict(width=24, length=64, spin=300, stage=200, window=100, ramp=0.05, tol=0.002,
                 flow_threshold=0.05)
@@ -104,7 +104,8 @@ def _relevant(config: Config) -> dict:
 
 #: options that change the stall inclination (keyed when not at their default); the boundary
 #: ones read the X edges, which the probe copies
-_READINGS = {"rules": ("stop_rule", "memory", "update"), "boundary": ("no_flux_rule", "stress_free_rule")}
+_READINGS = {"rules": ("stop_rule", "memory", "update"),
+             "boundary": ("no_flux_rule", "stress_free_rule", "free_outflow_rule")}
 
 
 def BoundaryKindsUseFriction(b) -> bool:  # noqa: N802 - small private predicate

@@ -95,6 +95,11 @@ class StressFreeRule(str, Enum):
     face = "face"
 
 
+class FreeOutflowRule(str, Enum):
+    steeper = "steeper"
+    continue_ = "continue"
+
+
 class Incline(str, Enum):
     base = "base"
     body_force = "body_force"
@@ -142,6 +147,7 @@ class BoundaryConfig(_Section):
     no_flux_rule: NoFluxRule = _p(NoFluxRule.toward, "reading of 'fixing gradients transverse to a wall to be zero' at no_flux, wall_friction and no_slip edges: 'toward' (the ghost beyond the edge at the edge cell's own height: no drop toward the wall, the cell may still flow away from it) or 'transverse' (the edge cell's whole component across the edge, slope and velocity, is zero: no flow toward or away)", "")
     stress_free_rule: StressFreeRule = _p(StressFreeRule.centre, "where a stress_free edge reflects: about the 'centre' of the edge cell (ghost = the cell one inside, a hop to -1 lands on 1) or about its outer 'face' (ghost = the edge cell itself, a hop to -1 lands on 0)", "")
     no_slip_rule: NoSlipRule = _p(NoSlipRule.no_memory, "reading of 'no slip' at no_slip wall cells: 'no_memory' (they answer only the current slope, without viscous memory) or 'zero' streamwise velocity", "")
+    free_outflow_rule: FreeOutflowRule = _p(FreeOutflowRule.steeper, "the drop from the last row to the ghost of a free_outflow edge: 'steeper' of the surface slope of the last two rows continued and its mirror (base slope + |depth difference|: never below the base slope, a pile steepens it) or 'continue' that slope as it is (the old ghost: material piling on the last row flattens it and a steep chute clogs)", "")
     outflow_gradient: float = _p(10.0, "slope from the last row down to the outlet ghost row, for bottom = 'outflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
 
     @model_validator(mode="after")

@@ -55,6 +55,7 @@ from chuteflow.kernels.params import (
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
     I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD, I_NO_FLUX_TRANSVERSE, STRESS_FREE_FACE,
+    I_OUTFLOW_CONTINUE,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -327,6 +328,27 @@ def _inflow_ghost(Z, B, i, ny, top, inflow_q):
 
 
 @njit(**_OPTS)
+def _free_outlet_ghost(Z, B, solid, j, i, zc, cont):
+    """The ghost below cell (j, i) of the last row at a free outflow: ``zc - drop`` with
+    ``drop = max(s + |d_j - d_{j-1}|, 1 unit)``, ``s = B[j-1] - B[j]`` the base slope and ``d``
+    the depths (a solid cell's is 0; no row above: ``s = d_{j-1} = 0``). Where the flow thins
+    toward the outlet this is the surface slope of the last two rows continued; where material
+    piles on the last row it is that slope mirrored, so the pile steepens its drop: the last row
+    never sees less than the base slope (the plain continuation flattened and clogged).
+    ``cont`` (``free_outflow_rule = continue``): that plain continuation, ``Z[j-1] - zc``
+    (0 below a solid cell), at least one unit."""
+    if cont != 0:
+        drop = Z[j - 1, i] - zc if j > 0 and not solid[j - 1, i] else 0
+        return zc - (drop if drop > 1 else 1)
+    dc = zc - B[j, i]
+    if j == 0:
+        return zc - (dc if dc > 1 else 1)
+    dd = dc - (Z[j - 1, i] - B[j - 1, i])
+    drop = B[j - 1, i] - B[j, i] + (dd if dd >= 0 else -dd)
+    return zc - (drop if drop > 1 else 1)
+
+
+@njit(**_OPTS)
 def _seen(Z, B, solid, jn, i_n, zc, bc, mode):
     """Height of neighbour (jn, i_n) as the cell (surface zc, base bc) sees it: a solid one at
     the cell's own height ('own'), at its empty surface ('surface'), or at its base plus the
@@ -440,12 +462,7 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     elif bottom == OUTFLOW_GRADIENT:
         zd = zc - outflow_q
     elif bottom == FREE_OUTFLOW:
-        drop = 0
-        if ny > 1 and not solid[ny - 2, i]:
-            drop = Z[ny - 2, i] - zc
-        if drop < 1:
-            drop = 1
-        zd = zc - drop
+        zd = _free_outlet_ghost(Z, B, solid, j, i, zc, ip[I_OUTFLOW_CONTINUE])
     else:
         zd = zc
     # --- Eq. (1a), with the rough-bottom rule of section 2.4

@@ -170,7 +170,9 @@ def _neighbours(Z, B, solid, p: StepParams):
     elif p.bottom == OUTFLOW_GRADIENT:
         down[-1] = last - p.outflow_q
     elif p.bottom == FREE_OUTFLOW:
-        drop = np.zeros(nx, dtype=np.int64) if ny == 1 else np.where(solid[-2], 0, Z[-2] - last)
+        drop = last - B[-1]  # no row above: the last row's depth
+        if ny > 1:
+            drop = (B[-2] - B[-1]) + np.abs(drop - (Z[-2] - B[-2]))
         down[-1] = last - np.maximum(drop, 1)
     else:
         down[-1] = last
@@ -190,7 +192,8 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
                                  ("rules.update = 'sequential'", p.sequential),
                                  ("boundary.inflow_rule = 'held'", p.inflow_held),
                                  ("boundary.no_flux_rule = 'transverse'", p.no_flux_transverse),
-                                 ("boundary.stress_free_rule = 'face'", p.stress_free_face))
+                                 ("boundary.stress_free_rule = 'face'", p.stress_free_face),
+                                 ("boundary.free_outflow_rule = 'continue'", p.outflow_continue))
            if on]
     if off:
         raise NotImplementedError(f"the NumPy yardstick implements the default readings only, not {', '.join(off)}")

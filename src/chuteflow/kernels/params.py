@@ -14,8 +14,9 @@ F_ALPHA, F_BETA, F_KEEP, F_DELTA, F_BODY, F_WALLF = range(6)
 N_F = 6
 (I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_STALL_RESET, I_LEFT, I_RIGHT, I_TOP, I_BOTTOM,
  I_INFLOW_Q, I_OUTFLOW_Q, I_SEED, I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR,
- I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD, I_NO_FLUX_TRANSVERSE) = range(20)
-N_I = 20
+ I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD, I_NO_FLUX_TRANSVERSE,
+ I_OUTFLOW_CONTINUE) = range(21)
+N_I = 21
 #: rules.solid_landing
 LAND_WALK_BACK, LAND_DEFLECT = 0, 1
 #: boundary.no_slip_rule
@@ -62,6 +63,7 @@ class StepParams:
     inflow_held: bool = False  # boundary.inflow_rule = 'held': row 0 reset to B + inflow_q each step
     no_flux_transverse: bool = False  # boundary.no_flux_rule = 'transverse': wall cells' component across it = 0
     stress_free_face: bool = False  # boundary.stress_free_rule = 'face': mirror about the edge cell's face
+    outflow_continue: bool = False  # boundary.free_outflow_rule = 'continue': the old, clogging ghost
 
     @property
     def generic(self) -> bool:
@@ -97,6 +99,7 @@ class StepParams:
             stop_total=r.stop_rule.value == "total", memory_raw=r.memory.value == "raw",
             sequential=r.update.value == "sequential", inflow_held=b.inflow_rule.value == "held",
             no_flux_transverse=b.no_flux_rule.value == "transverse", stress_free_face=b.stress_free_rule.value == "face",
+            outflow_continue=b.free_outflow_rule.value == "continue",
         )
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -116,4 +119,5 @@ class StepParams:
         i[I_STOP_TOTAL], i[I_GENERIC] = int(self.stop_total), int(self.generic)
         i[I_MEMORY_RAW], i[I_SEQUENTIAL] = int(self.memory_raw), int(self.sequential)
         i[I_INFLOW_HELD], i[I_NO_FLUX_TRANSVERSE] = int(self.inflow_held), int(self.no_flux_transverse)
+        i[I_OUTFLOW_CONTINUE] = int(self.outflow_continue)
         return f, i

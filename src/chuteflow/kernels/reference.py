@@ -179,10 +179,17 @@ class _Grid:
             elif self.bottom is BoundaryKind.outflow_gradient:
                 return own - self.p.outflow_q
             elif self.bottom is BoundaryKind.free_outflow:
-                above = own
-                if ny > 1 and not solid[ny - 2, i]:
-                    above = int(Z[ny - 2, i])
-                return own - max(above - own, 1)
+                # the drop: base slope + |depth difference with the row above|, never below the
+                # base slope (thinning: the surface slope continued; piling: mirrored)
+                if self.p.outflow_continue:  # the plain continuation (it clogs steep chutes)
+                    above = int(Z[ny - 2, i]) if ny > 1 and not solid[ny - 2, i] else own
+                    return own - max(above - own, 1)
+                depth = own - int(self.B[ny - 1, i])
+                if ny == 1:
+                    return own - max(depth, 1)
+                above = int(Z[ny - 2, i]) - int(self.B[ny - 2, i])
+                slope = int(self.B[ny - 2, i]) - int(self.B[ny - 1, i])
+                return own - max(slope + abs(depth - above), 1)
             else:
                 return own
         if solid[j, i]:
