@@ -252,3 +252,118 @@ def test_budget_is_exact_with_inflow_and_outflow(kernel):
         m.step(1)
         assert m.state.budget().error == 0
     assert m.state.inflow > 0 and m.state.outflow > 0
+
+
+@pytest.mark.parametrize("top", ["inflow_depth", "inflow_height"])
+def test_inflow_held_resets_row_0_and_counts_it_as_inflow(kernel, top):
+    # base 4..0, depth 2; row 0 held at depth (or height above its base) 10: the step starts
+    # by adding 8 to row 0 (counted as inflow), and the ghost row emits nothing; the next step
+    # adds back exactly what row 0 sent downstream
+    base = [4, 3, 2, 1, 0]
+    m = make_model([6, 5, 4, 3, 2], base=base, kernel=kernel,
+                   **{"boundary.top": top, f"boundary.{top}": 10.0, "boundary.inflow_rule": "held",
+                      "boundary.bottom": "no_flux"})
+    d = {}
+    m.step(1, diagnostics=d)
+    sent = int(d["moved"][0, 0])
+    assert m.state.inflow == units(8.0) and sent > 0
+    assert int(m.state.height[0, 0]) == units(14.0) - sent
+    m.step(1)
+    assert m.state.inflow == units(8.0) + sent
+    assert m.state.budget().error == 0
+
+
+def test_inflow_held_needs_a_depth_or_height_inlet():
+    from chuteflow.config import load_config
+    from chuteflow.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="boundary.inflow_rule = 'held' holds row 0"):
+        load_config("chute", overrides={"boundary.top": "inflow_gradient", "boundary.inflow_rule": "held"})
+
+
+def test_stress_free_face_reflects_about_the_outer_face(kernel):
+    # cell 3 at 20 drops 10 toward +x: hop 5 -> 8. About the centre of the last cell (x = 4):
+    # 2*4 - 8 = 0; about its outer face (x = 4.5): 2*5 - 1 - 8 = 1
+    z = row([10, 10, 11, 20, 10])
+    moved = units(0.1 * 10) / SCALE
+    for rule, lands in (("centre", 0), ("face", 1)):
+        m = make_model(z, kernel=kernel, **{"boundary.left": "stress_free", "boundary.right": "stress_free",
+                                            "boundary.stress_free_rule": rule})
+        step1(m)
+        assert m.state.surface()[0, lands] == pytest.approx(10 + moved, abs=0), rule
+        assert m.state.budget().error == 0
+
+
+def test_stress_free_face_ghost_is_the_edge_cell_itself(kernel):
+    # left edge cell at 14, x=1 at 10: about the face the ghost is the cell itself (14), so
+    # only the drop of 4 toward +x counts: always hop +2 (about the centre: a tie, see above)
+    opts = {"boundary.left": "stress_free", "boundary.right": "stress_free", "boundary.stress_free_rule": "face"}
+    hops = {int(step1(make_model(row([14, 10, 10, 10, 10]), kernel=kernel, **opts, **{"run.seed": s}))["hop_x"][0, 0])
+            for s in range(8)}
+    assert hops == {2}
+
+
+@pytest.mark.parametrize("wall", ["no_flux", "wall_friction", "no_slip"])
+def test_no_flux_transverse_stops_flow_away_from_the_wall(kernel, wall):
+    # edge cell at 14 over 10: 'toward' (ghost at its own height) lets it flow away from the
+    # wall (hop +2); 'transverse' zeroes its component across the wall: it stays
+    for rule, hop in (("toward", 2), ("transverse", 0)):
+        m = make_model(row([14, 10, 10, 10, 10]), kernel=kernel,
+                       **{"boundary.left": wall, "boundary.right": wall, "boundary.no_flux_rule": rule})
+        d = step1(m)
+        assert d["hop_x"][0, 0] == hop and (d["moved"][0, 0] > 0) == (hop != 0), rule
+
+
+def test_no_flux_transverse_on_a_streamwise_edge(kernel):
+    # column: row 0 at 14 over 10 with a no_flux top: it flows downstream under 'toward' only
+    for rule, hop in (("toward", 2), ("transverse", 0)):
+        m = make_model([14, 10, 10, 10, 10], kernel=kernel,
+                       **{"boundary.top": "no_flux", "boundary.bottom": "no_flux", "boundary.no_flux_rule": rule})
+        assert step1(m)["hop_y"][0, 0] == hop, rule
+
+
+@pytest.mark.parametrize("base_slope", [9.0, 16.6, 40.0])
+def test_steep_chute_never_builds_a_deposit_at_a_free_outlet(base_slope):
+    # The chute preset (inlet depth 10) on bases steeper than the stall slope (8.07): material
+    # must fall off the end "without slowing down" (section 2.3). The old ghost continued the
+    # surface slope of the last two rows, so once material piled on the last row its slope fell
+    # below the stall slope and a deposit grew back from the outlet (206 h.u. deep after 1500
+    # steps at 75x75, base slope 16.6). Here: nothing near the outlet is deeper than the flow
+    # upstream, and the volume stops growing (what enters leaves)
+    from chuteflow.config import load_config
+    from chuteflow.model import Model
+
+    m = Model(load_config("chute", overrides={"grid.nx": 6, "grid.ny": 45, "rules.base_slope": base_slope,
+                                              "run.threads": 1}))
+    assert m.config.boundary.free_outflow_rule.value == "steeper"  # the default
+    m.step(1000)
+    v0, in0 = m.state.volume(), m.state.inflow
+    m.step(500)
+    d = m.state.depth()
+    assert d[-8:].max() <= d[8:-8].max() + 1.0
+    assert abs(m.state.volume() - v0) <= 0.02 * (m.state.inflow - in0)
+    assert m.state.budget().error == 0
+
+
+def test_free_outflow_ghost_carries_the_depth_of_the_row_above(kernel):
+    # base 8, 4, 0 with depths 1, 1, 5: material piled on the last row. The ghost is the depth
+    # of the row above (1) on the base continued (-4): drop 5 - (-3) = 8, hop 4, alpha*8 = 0.8
+    # leaves. (The old ghost continued the surface slope 5 - 5 = 0: nothing left, it clogged.)
+    m = make_model([9, 5, 5], base=[8, 4, 0], kernel=kernel,
+                   **{"boundary.top": "no_flux", "boundary.bottom": "free_outflow"})
+    d = step1(m)
+    assert (d["hop_y"][2, 0], d["moved"][2, 0]) == (4, units(0.8))
+    assert m.state.outflow == units(0.8) and m.state.budget().error == 0
+
+
+def test_the_continue_reading_of_free_outflow_still_clogs():
+    # the old ghost, kept as boundary.free_outflow_rule = continue: on the same steep chute a
+    # deposit grows back from the outlet (the defect the default reading fixes)
+    from chuteflow.config import load_config
+    from chuteflow.model import Model
+
+    m = Model(load_config("chute", overrides={"grid.nx": 6, "grid.ny": 45, "rules.base_slope": 16.6,
+                                              "boundary.free_outflow_rule": "continue", "run.threads": 1}))
+    m.step(1500)
+    d = m.state.depth()
+    assert d[-8:].max() > 100.0  # h.u., against an inlet depth of 10

@@ -38,6 +38,12 @@ def cases(draw, max_side=7):
         "rules.solid_landing": draw(st.sampled_from(["walk_back", "deflect"])),
         "rules.solid_neighbour": draw(st.sampled_from(["own", "surface", "continue"])),
         "boundary.no_slip_rule": draw(st.sampled_from(["zero", "no_memory"])),
+        "rules.stop_rule": draw(st.sampled_from(["axis", "total"])),
+        "rules.memory": draw(st.sampled_from(["corrected", "raw"])),
+        "rules.update": draw(st.sampled_from(["synchronous", "synchronous", "sequential"])),
+        "boundary.no_flux_rule": draw(st.sampled_from(["toward", "transverse"])),
+        "boundary.stress_free_rule": draw(st.sampled_from(["centre", "face"])),
+        "boundary.free_outflow_rule": draw(st.sampled_from(["steeper", "continue"])),
         "boundary.left": left, "boundary.right": right, "boundary.top": top, "boundary.bottom": bottom,
         "boundary.inflow_gradient": draw(st.floats(0.0, 20.0)),
         "boundary.inflow_depth": draw(st.floats(0.0, 20.0)),
@@ -45,6 +51,8 @@ def cases(draw, max_side=7):
         "boundary.outflow_gradient": draw(st.floats(0.0, 20.0)),
         "run.seed": draw(st.integers(0, 2**40)),
     }
+    if top in ("inflow_depth", "inflow_height"):
+        opts["boundary.inflow_rule"] = draw(st.sampled_from(["ghost", "held"]))
     depth = np.array(draw(st.lists(st.floats(0.0, 30.0), min_size=ny * nx, max_size=ny * nx))).reshape(ny, nx)
     base_slope = draw(st.sampled_from([0.0, 0.0, 3.0, 12.0]))
     base = base_slope * (ny - 1 - np.arange(ny))[:, None] * np.ones((1, nx))

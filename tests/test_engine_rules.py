@@ -180,3 +180,73 @@ def test_tilted_base_makes_an_incline(kernel):
     assert np.all(d["hop_y"][:, 0] == 2)
     assert m.state.outflow == 2 * int(0.4 * SCALE)  # rows 4 and 5 hop past the outlet
     assert m.state.budget().error == 0
+
+
+def test_stop_rule_total_moves_one_cell_along_the_larger_component(kernel):
+    # centre: x-drop 1.5 toward +x, y-drop 1.1 toward -y; both below 1/beta = 2 (no hop of
+    # Eq. 3 on either axis), total 2.6 >= 2: under 'total' it moves alpha * 2.6 one cell along +x
+    z = [[10.0, 10.4, 10.0], [10.5, 11.5, 10.0], [10.0, 10.8, 10.0]]
+    edges = {f"boundary.{e}": "no_flux" for e in ("left", "right", "top", "bottom")}
+    axis, total = {}, {}
+    make_model(z, kernel=kernel, **edges).step(1, diagnostics=axis)
+    make_model(z, kernel=kernel, **edges, **{"rules.stop_rule": "total"}).step(1, diagnostics=total)
+    assert axis["moved"][1, 1] == 0
+    assert (total["hop_x"][1, 1], total["hop_y"][1, 1]) == (1, 0)
+    assert abs(total["moved"][1, 1] - 0.26 * SCALE) <= 2
+
+
+def test_stop_rule_total_stops_below_one_over_beta(kernel):
+    # centre: x-drop 1.0 toward +x, y-drop 0.9 toward +y: total 1.9 < 1/beta = 2, it stays
+    z = [[10.0, 10.2, 10.0], [10.1, 11.0, 10.0], [10.0, 10.1, 10.0]]
+    edges = {f"boundary.{e}": "no_flux" for e in ("left", "right", "top", "bottom")}
+    d = {}
+    make_model(z, kernel=kernel, **edges, **{"rules.stop_rule": "total"}).step(1, diagnostics=d)
+    assert d["moved"][1, 1] == 0
+
+
+def test_memory_raw_carries_the_previous_slope(kernel):
+    # rules.memory = raw: v_n = g_n + (1 - nu) g_{n-1}; with g = 1 and nu = 0.5, v = 1, 1.5, 1.5,
+    # and the stored memory is the raw slope g = 1 (corrected: 1, 1.5, 1.75, see above)
+    m = make_model(np.full((3, 3), 10.0), kernel=kernel,
+                   **{"rules.g0": 1.0, "rules.nu": 0.5, "rules.memory": "raw"})
+    for _ in range(3):
+        m.step(1)
+        assert np.all(m.state.vy == 1.0)
+
+
+def test_memory_raw_stalls_at_one_over_beta_two_minus_nu(kernel):
+    # body force 1.2, nu 0.5, beta 0.5: corrected memory tends to g/nu = 2.4 >= 1/beta (it flows);
+    # raw memory to g (2 - nu) = 1.8 < 1/beta = 2 (it stays)
+    flows = {}
+    for memory in ("corrected", "raw"):
+        m = make_model(np.full((3, 3), 10.0), kernel=kernel,
+                       **{"rules.g0": 1.2, "rules.nu": 0.5, "rules.memory": memory})
+        d = {}
+        m.step(10, diagnostics=d)
+        flows[memory] = bool(d["moved"].any())
+    assert flows == {"corrected": True, "raw": False}
+
+
+def test_sequential_update_sees_the_transfers_before_it(kernel):
+    # column 14, 11.9, 10 (no-flux ends): row 0 sends alpha * 2.1 one row down. Synchronous:
+    # row 1 still sees its drop of 1.9 < 1/beta and stays; sequential (scan order): row 1 has
+    # received it, its drop is 2.11 >= 2 and it moves one row down in the same step
+    ends = {"boundary.top": "no_flux", "boundary.bottom": "no_flux"}
+    moved = {}
+    for update in ("synchronous", "sequential"):
+        m = make_model([14.0, 11.9, 10.0], kernel=kernel, **ends, **{"rules.update": update})
+        d = {}
+        m.step(1, diagnostics=d)
+        moved[update] = d["moved"][:, 0].tolist()
+        assert m.state.budget().error == 0
+    assert moved["synchronous"][1] == 0 and moved["synchronous"][0] > 0
+    assert moved["sequential"][0] == moved["synchronous"][0] and moved["sequential"][1] > 0
+
+
+def test_sequential_update_refuses_more_than_one_thread():
+    from chuteflow.config import load_config
+    from chuteflow.errors import ConfigError
+
+    with pytest.raises(ConfigError, match="rules.update = 'sequential' runs on one thread: run.threads = 2"):
+        load_config(None, overrides={"rules.update": "sequential", "run.threads": 2})
+    assert load_config(None, overrides={"rules.update": "sequential", "run.threads": 1}).run.threads == 1

@@ -53,7 +53,15 @@ def cases(draw, options=True):
     if options:  # named readings of open points (the NumPy yardstick implements the defaults)
         ov += [f"rules.solid_landing={draw(st.sampled_from(['walk_back', 'deflect']))}",
                f"boundary.no_slip_rule={draw(st.sampled_from(['zero', 'no_memory']))}",
-               f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}"]
+               f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}",
+               f"rules.stop_rule={draw(st.sampled_from(['axis', 'total']))}",
+               f"rules.memory={draw(st.sampled_from(['corrected', 'raw']))}",
+               f"rules.update={draw(st.sampled_from(['synchronous', 'synchronous', 'sequential']))}",
+               f"boundary.no_flux_rule={draw(st.sampled_from(['toward', 'transverse']))}",
+               f"boundary.stress_free_rule={draw(st.sampled_from(['centre', 'face']))}",
+               f"boundary.free_outflow_rule={draw(st.sampled_from(['steeper', 'continue']))}"]
+        if top in ("inflow_depth", "inflow_height"):
+            ov.append(f"boundary.inflow_rule={draw(st.sampled_from(['ghost', 'held']))}")
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     base = Model(cfg).state.base
@@ -144,6 +152,19 @@ RULE_SETS = {
                             "boundary.bottom=outflow_gradient", "rules.rounding=round", "obstacle.kind=pyramid",
                             "obstacle.length=8", "obstacle.width=8"],
     "fast_long_hops": ["rules.nu=0.02", "rules.g0=6", "rules.beta=2.0"],
+    "stop_total": ["rules.stop_rule=total", "rules.g0=0.5", "rules.delta=0.3"],
+    "raw_memory": ["rules.memory=raw", "boundary.top=inflow_depth", "boundary.bottom=free_outflow"],
+    "sequential": ["rules.update=sequential", "boundary.top=inflow_height", "boundary.bottom=free_outflow",
+                   "obstacle.kind=wedge", "obstacle.length=12", "obstacle.width=10"],
+    "face_transverse": ["boundary.left=stress_free", "boundary.right=no_slip", "boundary.top=stress_free",
+                        "boundary.bottom=stress_free", "boundary.stress_free_rule=face",
+                        "boundary.no_flux_rule=transverse", "rules.beta=2.0"],
+    "face_fast_path": ["boundary.left=stress_free", "boundary.right=stress_free", "boundary.top=stress_free",
+                       "boundary.bottom=free_outflow", "boundary.stress_free_rule=face", "rules.beta=2.0"],
+    "outflow_continue": ["boundary.top=inflow_depth", "boundary.bottom=free_outflow",
+                         "boundary.free_outflow_rule=continue", "rules.base_slope=1.5"],
+    "held_inlet": ["boundary.top=inflow_depth", "boundary.inflow_rule=held", "boundary.bottom=free_outflow",
+                   "rules.base_slope=1.0"],
 }
 
 
@@ -238,3 +259,16 @@ def test_the_full_rule_of_a_cell_does_no_reference_counting():
     bodies = re.findall(r"define [^\n]*compiled5_cell[^\n]*\{(.*?)\n\}", ir, flags=re.S)
     assert bodies, "the compiled _cell was not found in the IR"
     assert all("NRT_incref" not in b and "NRT_decref" not in b for b in bodies)
+
+
+@pytest.mark.parametrize("reading", ["rules.stop_rule=total", "rules.memory=raw", "rules.update=sequential",
+                                     "boundary.inflow_rule=held", "boundary.no_flux_rule=transverse",
+                                     "boundary.stress_free_rule=face", "boundary.free_outflow_rule=continue"])
+def test_numpy_step_refuses_readings_it_does_not_implement(reading):
+    from chuteflow.kernels.numpy_step import numpy_advance
+
+    m = Model(load_config(None, overrides=["grid.nx=4", "grid.ny=4", "boundary.top=inflow_depth",
+                                           "boundary.bottom=free_outflow", reading]))
+    s = m.state
+    with pytest.raises(NotImplementedError, match=reading.split("=")[0]):
+        numpy_advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, 1, m.params)

@@ -74,7 +74,7 @@ from pathlib import Path
 
 from chuteflow.config import Config, config_from_dict
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3  # 3: the free-outflow ghost of the probe carries the depth of the row above
 PROTOCOL_SEED = 20260101
 DEFAULTS = dict(width=24, length=64, spin=300, stage=200, window=100, ramp=0.05, tol=0.002,
                 flow_threshold=0.05)
@@ -86,7 +86,11 @@ _MEMO: dict[str, dict] = {}
 
 def _relevant(config: Config) -> dict:
     r, b = config.rules, config.boundary
-    return {
+    # readings of open points added after the shipped stall values: keyed only when not the
+    # default, so that the keys (and the shipped values) of default configurations stay valid
+    readings = {k: getattr(sec, k).value for sec, keys in ((r, _READINGS["rules"]), (b, _READINGS["boundary"]))
+                for k in keys if getattr(sec, k) != type(sec).model_fields[k].default}
+    return readings | {
         "alpha": r.alpha, "beta": r.beta, "nu": r.nu, "delta": r.delta,
         "rough_bottom": r.rough_bottom, "rough_rule": r.rough_rule.value if r.rough_bottom else None,
         "rounding": r.rounding.value, "stalled_memory": r.stalled_memory.value,
@@ -96,6 +100,12 @@ def _relevant(config: Config) -> dict:
         "left": b.left.value, "right": b.right.value,
         "depth": _layer_depth(config),
     }
+
+
+#: options that change the stall inclination (keyed when not at their default); the boundary
+#: ones read the X edges, which the probe copies
+_READINGS = {"rules": ("stop_rule", "memory", "update"),
+             "boundary": ("no_flux_rule", "stress_free_rule", "free_outflow_rule")}
 
 
 def BoundaryKindsUseFriction(b) -> bool:  # noqa: N802 - small private predicate
@@ -176,6 +186,7 @@ class _Probe:
         rules = {k: v for k, v in config.rules.model_dump(mode="json").items()}
         rules.update(phi=0.0, base_slope=0.0, g0=0.0)
         bnd = {"left": config.boundary.left.value, "right": config.boundary.right.value}
+        bnd.update({k: getattr(config.boundary, k).value for k in _READINGS["boundary"]})
         if self.incline == "base" and fed:
             bnd.update(top="inflow_depth", bottom="free_outflow", inflow_depth=depth)
         elif self.incline == "base":

@@ -54,6 +54,8 @@ from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
+    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD, I_NO_FLUX_TRANSVERSE, STRESS_FREE_FACE,
+    I_OUTFLOW_CONTINUE,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -80,8 +82,9 @@ _EXP2 = np.uint64(0x4000000000000000)  # the bits of 2.0
 TWO_M32 = 2.0 ** -32
 HOP_CAP = 1.0e12
 
-#: random streams; STREAM_NOISE gives both noise components (stream 3 is unused)
-STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE, STREAM_DEFLECT = 0, 1, 2, 4
+#: random streams; STREAM_NOISE gives both noise components, STREAM_TOTAL the axis of a
+#: total-slope hop on a tie (rules.stop_rule = total)
+STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE, STREAM_TOTAL, STREAM_DEFLECT = 0, 1, 2, 3, 4
 
 #: cells per strip of a row in the vector loops (a strip's buffers stay in L1)
 STRIP = 256
@@ -239,6 +242,13 @@ def _map(t, n, lo, hi):
                     return t if t < n else p - t
                 t = -t
                 continue
+            if lo == STRESS_FREE_FACE:  # about the edge cell's outer face: -1 lands on 0
+                if hi == STRESS_FREE_FACE:
+                    p = 2 * n
+                    t = t % p
+                    return t if t < n else p - 1 - t
+                t = -1 - t
+                continue
             return 0
         if hi == PERIODIC:
             return t % n
@@ -250,6 +260,13 @@ def _map(t, n, lo, hi):
                 t = t % p
                 return t if t < n else p - t
             t = 2 * (n - 1) - t
+            continue
+        if hi == STRESS_FREE_FACE:
+            if lo == STRESS_FREE_FACE:
+                p = 2 * n
+                t = t % p
+                return t if t < n else p - 1 - t
+            t = 2 * n - 1 - t
             continue
         return n - 1
 
@@ -311,6 +328,27 @@ def _inflow_ghost(Z, B, i, ny, top, inflow_q):
 
 
 @njit(**_OPTS)
+def _free_outlet_ghost(Z, B, solid, j, i, zc, cont):
+    """The ghost below cell (j, i) of the last row at a free outflow: ``zc - drop`` with
+    ``drop = max(s + |d_j - d_{j-1}|, 1 unit)``, ``s = B[j-1] - B[j]`` the base slope and ``d``
+    the depths (a solid cell's is 0; no row above: ``s = d_{j-1} = 0``). Where the flow thins
+    toward the outlet this is the surface slope of the last two rows continued; where material
+    piles on the last row it is that slope mirrored, so the pile steepens its drop: the last row
+    never sees less than the base slope (the plain continuation flattened and clogged).
+    ``cont`` (``free_outflow_rule = continue``): that plain continuation, ``Z[j-1] - zc``
+    (0 below a solid cell), at least one unit."""
+    if cont != 0:
+        drop = Z[j - 1, i] - zc if j > 0 and not solid[j - 1, i] else 0
+        return zc - (drop if drop > 1 else 1)
+    dc = zc - B[j, i]
+    if j == 0:
+        return zc - (dc if dc > 1 else 1)
+    dd = dc - (Z[j - 1, i] - B[j - 1, i])
+    drop = B[j - 1, i] - B[j, i] + (dd if dd >= 0 else -dd)
+    return zc - (drop if drop > 1 else 1)
+
+
+@njit(**_OPTS)
 def _seen(Z, B, solid, jn, i_n, zc, bc, mode):
     """Height of neighbour (jn, i_n) as the cell (surface zc, base bc) sees it: a solid one at
     the cell's own height ('own'), at its empty surface ('surface'), or at its base plus the
@@ -321,6 +359,12 @@ def _seen(Z, B, solid, jn, i_n, zc, bc, mode):
         if mode == SOLID_SEEN_CONTINUE:
             return B[jn, i_n] + (zc - bc)
     return Z[jn, i_n]
+
+
+@njit(**_OPTS)
+def _is_wall(kind):
+    """The edge kinds that are no-flux walls (no_flux, and wall_friction and no_slip, which add to it)."""
+    return kind == NO_FLUX or kind == WALL_FRICTION or kind == NO_SLIP
 
 
 @njit(**_OPTS)
@@ -345,6 +389,24 @@ def _transfer(wx, wy, mat, alpha, beta, rounding):
         if amount > 0:
             return amount, kx, ky
     return 0, 0, 0
+
+
+@njit(**_OPTS)
+def _total_hop(wx, wy, mat, alpha, beta, rounding, seed, step, idx):
+    """``rules.stop_rule = total`` for a cell whose two hops of Eq. (3) are 0: while
+    ``hop(beta (|wx| + |wy|)) >= 1`` it moves one cell along its larger component (a coin of
+    stream 3 on equal ones), the amount of Eq. (2); ``(amount, kx, ky)``, zeros if it stays."""
+    ax = abs(wx)
+    ay = abs(wy)
+    if mat <= 0 or _hop(beta * (ax + ay), rounding) < 1:
+        return 0, 0, 0
+    a = alpha * (ax + ay) * SCALE
+    amount = mat if a >= mat else int(a)
+    if amount <= 0:
+        return 0, 0, 0
+    if ax > ay or (ax == ay and (rand_u64(seed, step, idx, STREAM_TOTAL) & _ONE)):
+        return amount, (1 if wx > 0.0 else -1), 0
+    return amount, 0, (1 if wy > 0.0 else -1)
 
 
 @njit(**_OPTS)
@@ -400,12 +462,7 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     elif bottom == OUTFLOW_GRADIENT:
         zd = zc - outflow_q
     elif bottom == FREE_OUTFLOW:
-        drop = 0
-        if ny > 1 and not solid[ny - 2, i]:
-            drop = Z[ny - 2, i] - zc
-        if drop < 1:
-            drop = 1
-        zd = zc - drop
+        zd = _free_outlet_ghost(Z, B, solid, j, i, zc, ip[I_OUTFLOW_CONTINUE])
     else:
         zd = zc
     # --- Eq. (1a), with the rough-bottom rule of section 2.4
@@ -432,8 +489,20 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     wy = gy + keep * vy[j, i]
     if (i == 0 and left == NO_SLIP) or (i == nx - 1 and right == NO_SLIP):
         wy = 0.0 if ip[I_NO_SLIP_RULE] == NO_SLIP_ZERO else gy
+    if ip[I_NO_FLUX_TRANSVERSE] != 0:  # no slope and no motion across a wall at its edge cells
+        if (i == 0 and _is_wall(left)) or (i == nx - 1 and _is_wall(right)):
+            gx = 0.0
+            wx = 0.0
+        if (j == 0 and top == NO_FLUX) or (j == ny - 1 and bottom == NO_FLUX):
+            gy = 0.0
+            wy = 0.0
     # --- transfer (Eqs. 2-3)
     amount, kx, ky = _transfer(wx, wy, zc - B[j, i], alpha, beta, rounding)
+    if amount == 0 and ip[I_STOP_TOTAL] != 0 and _hop(beta * wx, rounding) == 0 and _hop(beta * wy, rounding) == 0:
+        amount, kx, ky = _total_hop(wx, wy, zc - B[j, i], alpha, beta, rounding, seed, step, idx)
+    if ip[I_MEMORY_RAW] != 0:  # rules.memory = raw: the next step remembers the slope g, not v
+        wx = gx
+        wy = gy
     if amount == 0 and stall_reset != 0:
         wx = 0.0
         wy = 0.0
@@ -824,7 +893,7 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
         lo = j - L if j - L > j0 else j0
         hi = j + L + 1 if j + L + 1 < j1 else j1
         wsolid = solidcum[hi] - solidcum[lo] != 0
-        inner = 0 < j < ny - 1 and nx >= 3
+        inner = 0 < j < ny - 1 and nx >= 3 and ip[I_GENERIC] == 0  # else the full rule per cell
         masked = inner and solidcum[j + 2] - solidcum[j - 1] != 0
         here = solidcum[j + 1] - solidcum[j] != 0
         own = ring[j & M]
@@ -874,13 +943,29 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
 
 
 @njit(**_OPTS)
+def _hold_row(Z, B, solid, q):
+    """``boundary.inflow_rule = held``: the open cells of row 0 set to ``B + q`` (not below the
+    base); returns what that added (negative where it took material away)."""
+    added = 0
+    for i in range(Z.shape[1]):
+        if not solid[0, i]:
+            t = B[0, i] + q if q > 0 else B[0, i]
+            added += t - Z[0, i]
+            Z[0, i] = t
+    return added
+
+
+@njit(**_OPTS)
 def _inlet(Z, B, solid, vin, fp, ip, qin, tin):
-    """The inlet ghost row: emits from the heights at the start of the step (targets recorded)."""
+    """The inlet ghost row: emits from the heights at the start of the step (targets recorded).
+    With ``inflow_rule = held`` it holds row 0 instead and emits nothing."""
     ny, nx = Z.shape
     top = ip[I_TOP]
     total = 0
     if not (top == INFLOW_GRADIENT or top == INFLOW_DEPTH or top == INFLOW_HEIGHT):
         return 0
+    if ip[I_INFLOW_HELD] != 0:
+        return _hold_row(Z, B, solid, ip[I_INFLOW_Q])
     alpha, beta, keep, body = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_BODY]
     rounding = ip[I_ROUNDING]
     for i in range(nx):
@@ -892,7 +977,7 @@ def _inlet(Z, B, solid, vin, fp, ip, qin, tin):
         d = _inflow_ghost(Z, B, i, ny, top, ip[I_INFLOW_Q]) - Z[0, i]
         g = d * INV_SCALE if d > 0 else 0.0
         w = g + body + keep * vin[i]
-        vin[i] = w
+        vin[i] = g + body if ip[I_MEMORY_RAW] != 0 else w
         k = _hop(beta * w, rounding)
         if k < 1:
             continue
@@ -1038,6 +1123,46 @@ def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solid
     return inflow, out
 
 
+@njit(**_ENTRY_OPTS)
+def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, want, dq, dkx, dky):
+    """``rules.update = sequential``: each step the inlet ghost row, then every cell in scan
+    order by the full rule (:func:`_cell`), reading the heights as the cells before it left them;
+    each transfer is applied at once. One thread: the order is the rule."""
+    ny, nx = Z.shape
+    zf = Z.reshape(-1)
+    left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
+    inflow = 0
+    out = 0
+    for s in range(nsteps):
+        step = step0 + s
+        last = want and s == nsteps - 1
+        # a column of the ghost row reads and feeds only its own column: emitting all of them
+        # and then applying them is the same as applying each at once
+        inflow += _inlet(Z, B, solid, vin, fp, ip, qin, tin)
+        for i in range(nx):
+            if qin[i] != 0:
+                if tin[i] >= 0:
+                    zf[tin[i]] += qin[i]
+                else:
+                    out += qin[i]
+                qin[i] = 0
+        for j in range(ny):
+            for i in range(nx):
+                a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
+                if last:
+                    dq[j, i] = a
+                    dkx[j, i] = kx
+                    dky[j, i] = ky
+                if a > 0:
+                    zf[j * nx + i] -= a
+                    t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step)
+                    if t < 0:
+                        out += a
+                    else:
+                        zf[t] += a
+    return inflow, out
+
+
 #: grids smaller than this run on one thread (results are the same on any number)
 PARALLEL_MIN_CELLS = 1 << 12
 
@@ -1097,6 +1222,23 @@ def _first_call(entry, *args):
     return result
 
 
+def _advance_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, diag):
+    ny, nx = Z.shape
+    want = diag is not None
+    shape = (ny, nx) if want else (1, 1)
+    dq = np.zeros(shape, dtype=np.int64)
+    dkx = np.zeros(shape, dtype=np.int32)
+    dky = np.zeros(shape, dtype=np.int32)
+    inflow, out = _run_sequential(Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip,
+                                  np.zeros(nx, dtype=np.int64), np.full(nx, -1, dtype=np.int64), want, dq, dkx, dky)
+    last_layout.update(bands=1, window=0, workers=1, held_bytes=2 * nx * 8, spilled=0)
+    if want:
+        diag["moved"] = dq
+        diag["hop_x"] = dkx
+        diag["hop_y"] = dky
+    return int(inflow), int(out)
+
+
 def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, diag=None,
             window=None, bands=None):
     """Advance the state arrays in place by ``nsteps`` steps; returns (inflow, outflow).
@@ -1112,6 +1254,8 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     ny, nx = Z.shape
     want = diag is not None
     shape = (ny, nx)
+    if ip[I_SEQUENTIAL] != 0:
+        return _advance_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, diag)
     L = int(window) if window is not None else _window_for.get(shape, _WINDOWS[0])
     L = max(1, L)
     W = 1 << (2 * L).bit_length()  # smallest power of two >= 2L + 1
