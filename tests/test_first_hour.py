@@ -152,7 +152,9 @@ def test_chevrons_of_analyze_are_the_reproductions(tmp_path):
     from chuteflow.reproduction.fig5_8 import _chevrons, _dominant
     from chuteflow.simulation import SpecifiedSteps
 
-    cfg = load_config("fig6", overrides=["grid.nx=100", "run.steps=500"])
+    # The outlet rule of before the free-outflow fix: at 500 steps its Fig. 6 flow has a chevron
+    # (with the fixed outlet the first ridge line forms later; the comparison needs one).
+    cfg = load_config("fig6", overrides=["grid.nx=100", "run.steps=500", "boundary.free_outflow_rule=continue"])
     sim = Simulation(cfg)
     sim.add_writer("o", DatasetWriter(tmp_path / "c.nc"), SpecifiedSteps([500]))
     sim.run()
