@@ -67,7 +67,7 @@ def main(argv=None) -> int:
         for name, kernel in (("A " + a.rev, other), ("B working tree", current)):
             m = Model(cfg)
             s = m.state
-            fp, ip = m._packed
+            fp, ip = m.params.packed()
             kernel.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, a.warmup, fp, ip)
             runs[name] = (kernel, s, fp, ip, [float("inf")])
         for rep in range(a.reps):

@@ -109,7 +109,7 @@ def bench_compiled(cfg, threads: int, steps: int, reps: int) -> dict:
     numba.set_num_threads(threads)
     m = Model(cfg)
     s = m.state
-    fp, ip = m._packed
+    fp, ip = m.params.packed()
     step = [0]
 
     def go(k):

@@ -1,12 +1,14 @@
-"""Property tests: exact conservation, non-negative material, reference == compiled, the same
+"""Property tests: exact conservation, non-negative material, reference == every backend, the same
 result on any number of threads, and restart identity."""
 
 import numba
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
 from chuteflow.config import load_config
 from chuteflow.io import load_checkpoint, save_checkpoint
+from chuteflow.kernels.backends import backend_names, get_backend
 from chuteflow.model import Model
 from chuteflow.state import State
 
@@ -16,7 +18,7 @@ BOTTOM_KINDS = ["periodic", "no_flux", "stress_free", "outflow_gradient", "free_
 
 
 @st.composite
-def cases(draw, max_side=7):
+def cases(draw, max_side=7, readings=True):
     ny = draw(st.integers(1, max_side))
     nx = draw(st.integers(1, max_side))
     left = draw(st.sampled_from(X_KINDS))
@@ -35,15 +37,6 @@ def cases(draw, max_side=7):
         "rules.rounding": draw(st.sampled_from(["trunc", "round"])),
         "rules.stalled_memory": draw(st.sampled_from(["keep", "reset"])),
         "rules.wall_friction": draw(st.sampled_from([0.0, 0.5])),
-        "rules.solid_landing": draw(st.sampled_from(["walk_back", "deflect"])),
-        "rules.solid_neighbour": draw(st.sampled_from(["own", "surface", "continue"])),
-        "boundary.no_slip_rule": draw(st.sampled_from(["zero", "no_memory"])),
-        "rules.stop_rule": draw(st.sampled_from(["axis", "total"])),
-        "rules.memory": draw(st.sampled_from(["corrected", "raw"])),
-        "rules.update": draw(st.sampled_from(["synchronous", "synchronous", "sequential"])),
-        "boundary.no_flux_rule": draw(st.sampled_from(["toward", "transverse"])),
-        "boundary.stress_free_rule": draw(st.sampled_from(["centre", "face"])),
-        "boundary.free_outflow_rule": draw(st.sampled_from(["steeper", "continue"])),
         "boundary.left": left, "boundary.right": right, "boundary.top": top, "boundary.bottom": bottom,
         "boundary.inflow_gradient": draw(st.floats(0.0, 20.0)),
         "boundary.inflow_depth": draw(st.floats(0.0, 20.0)),
@@ -51,7 +44,19 @@ def cases(draw, max_side=7):
         "boundary.outflow_gradient": draw(st.floats(0.0, 20.0)),
         "run.seed": draw(st.integers(0, 2**40)),
     }
-    if top in ("inflow_depth", "inflow_height"):
+    if readings:  # the named readings of open points (a backend may implement the defaults only)
+        opts.update({
+            "rules.solid_landing": draw(st.sampled_from(["walk_back", "deflect"])),
+            "rules.solid_neighbour": draw(st.sampled_from(["own", "surface", "continue"])),
+            "boundary.no_slip_rule": draw(st.sampled_from(["zero", "no_memory"])),
+            "rules.stop_rule": draw(st.sampled_from(["axis", "total"])),
+            "rules.memory": draw(st.sampled_from(["corrected", "raw"])),
+            "rules.update": draw(st.sampled_from(["synchronous", "synchronous", "sequential"])),
+            "boundary.no_flux_rule": draw(st.sampled_from(["toward", "transverse"])),
+            "boundary.stress_free_rule": draw(st.sampled_from(["centre", "face"])),
+            "boundary.free_outflow_rule": draw(st.sampled_from(["steeper", "continue"])),
+        })
+    if readings and top in ("inflow_depth", "inflow_height"):
         opts["boundary.inflow_rule"] = draw(st.sampled_from(["ghost", "held"]))
     depth = np.array(draw(st.lists(st.floats(0.0, 30.0), min_size=ny * nx, max_size=ny * nx))).reshape(ny, nx)
     base_slope = draw(st.sampled_from([0.0, 0.0, 3.0, 12.0]))
@@ -63,19 +68,22 @@ def cases(draw, max_side=7):
     return load_config(None, overrides=opts), depth, base, solid
 
 
-def _models(cfg, depth, base, solid):
-    a = Model(cfg, state=State.from_depth(depth, base, solid), kernel="compiled")
-    b = Model(cfg, state=State.from_depth(depth, base, solid), kernel="reference")
+def _models(cfg, depth, base, solid, backend="compiled"):
+    a = Model(cfg, state=State.from_depth(depth, base, solid), backend=backend)
+    b = Model(cfg, state=State.from_depth(depth, base, solid), backend="reference")
     return a, b
 
 
 SETTINGS = settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
 
+@pytest.mark.parametrize("backend", [name for name in backend_names() if name != "reference"])
 @SETTINGS
-@given(cases())
-def test_reference_and_compiled_agree_bit_for_bit(case):
-    a, b = _models(*case)
+@given(data=st.data())
+def test_backend_agrees_with_reference_step_by_step(backend, data):
+    """Every registered backend (registering one tests it) against the oracle, step by step."""
+    case = data.draw(cases(readings=get_backend(backend).all_readings))
+    a, b = _models(*case, backend=backend)
     for _ in range(4):
         da, db = {}, {}
         a.step(1, diagnostics=da)

@@ -1,5 +1,5 @@
-"""The fast compiled kernel against the plain-Python reference: bit-identical on random small
-states, random parameters and every boundary combination; identical for any number of threads,
+"""Every registered backend (the fast compiled kernel, the NumPy step) against the plain-Python
+reference: bit-identical on random small states, random parameters and every boundary combination; identical for any number of threads,
 row bands and window; exact volume budget. Small grids and few steps (the reference is slow)."""
 
 from __future__ import annotations
@@ -11,6 +11,9 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from chuteflow.config import load_config
+from chuteflow.config.parameters import BackendName, EventConfig
+from chuteflow.errors import ConfigError
+from chuteflow.kernels.backends import backend_names, get_backend
 from chuteflow.kernels.compiled import advance
 from chuteflow.kernels.fixedpoint import SCALE
 from chuteflow.model import Model
@@ -82,7 +85,7 @@ def cases(draw, options=True):
 def _run_compiled(cfg, state, steps, threads=None, **kw):
     m = Model(cfg, state=state.copy())
     s = m.state
-    fp, ip = m._packed
+    fp, ip = m.params.packed()
     old = numba.get_num_threads()
     if threads is not None:
         numba.set_num_threads(min(threads, numba.config.NUMBA_NUM_THREADS))
@@ -109,12 +112,27 @@ def _same_diag(a, b):
     return all(np.array_equal(np.asarray(a[k]), np.asarray(b[k])) for k in ("moved", "hop_x", "hop_y"))
 
 
+#: every registered backend but the oracle: registering a backend puts it in these tests
+BACKENDS = [name for name in backend_names() if name != "reference"]
+
+
+def _run_backend(cfg, state, steps, backend):
+    m = Model(cfg, state=state.copy(), backend=backend)
+    diag = {}
+    m.step(steps, diagnostics=diag)
+    return m.state, diag
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
 @SETTINGS
-@given(cases())
-def test_compiled_matches_reference(case):
-    cfg, state, steps = case
+@given(data=st.data())
+def test_backend_matches_reference(backend, data):
+    """Each backend against the oracle through ``Model``: heights, velocity memories, counters
+    and the last step's diagnostics bit-identical, volume budget exact. A backend that
+    implements the default readings only is given only those."""
+    cfg, state, steps = data.draw(cases(options=get_backend(backend).all_readings))
     ref, rdiag = _run_reference(cfg, state, steps)
-    got, gdiag = _run_compiled(cfg, state, steps)
+    got, gdiag = _run_backend(cfg, state, steps, backend)
     assert got.equals(ref)
     assert _same_diag(gdiag, rdiag)
     assert got.budget().error == 0
@@ -193,26 +211,6 @@ def test_chute_matches_reference(name):
     assert got.equals(ref) and _same_diag(gdiag, rdiag)
 
 
-@SETTINGS
-@given(cases(options=False))
-def test_numpy_step_matches_reference(case):
-    """The benchmark's vectorised NumPy step implements the same rules (bit-identical here)."""
-    from chuteflow.kernels.numpy_step import numpy_advance
-
-    cfg, state, steps = case
-    ref, _ = _run_reference(cfg, state, steps)
-    m = Model(cfg, state=state.copy())
-    s = m.state
-    Z, vx, vy, vin, inflow, outflow = numpy_advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0,
-                                                    steps, m.params)
-    assert np.array_equal(Z, ref.height)
-    assert np.array_equal(vx.view(np.int64), ref.vx.view(np.int64))
-    assert np.array_equal(vy.view(np.int64), ref.vy.view(np.int64))
-    assert np.array_equal(vin.view(np.int64), ref.inflow_memory.view(np.int64))
-    assert (inflow, outflow) == (ref.inflow, ref.outflow)
-    assert int((Z - s.base)[~s.solid].sum()) + outflow - inflow == state.volume()
-
-
 @pytest.mark.parametrize("name", ["walls_obstacle_inflow", "fast_long_hops"])
 def test_threads_identical_above_parallel_threshold(name):
     """A grid big enough for the default parallel path: 1 and 2 threads bit-identical."""
@@ -253,7 +251,7 @@ def test_the_full_rule_of_a_cell_does_no_reference_counting():
 
     m = Model(load_config("chute", overrides=["grid.nx=8", "grid.ny=8"]))
     s = m.state
-    fp, ip = m._packed
+    fp, ip = m.params.packed()
     one_cell(s.height, s.base, s.solid, s.vx, s.vy, fp, ip)
     ir = next(iter(one_cell.inspect_llvm().values()))
     bodies = re.findall(r"define [^\n]*compiled5_cell[^\n]*\{(.*?)\n\}", ir, flags=re.S)
@@ -272,3 +270,25 @@ def test_numpy_step_refuses_readings_it_does_not_implement(reading):
     s = m.state
     with pytest.raises(NotImplementedError, match=reading.split("=")[0]):
         numpy_advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, 1, m.params)
+    # and its backend refuses the configuration before a step, in one line naming the option
+    with pytest.raises(ConfigError, match=rf"^run.backend = 'numpy' .*{reading.split('=')[0]}[^\n]*$"):
+        Model(m.config, backend="numpy")
+
+
+def test_numpy_backend_refuses_a_reading_set_by_an_event():
+    cfg = load_config(None, overrides=["grid.nx=4", "grid.ny=4", "run.backend=numpy"])
+    events = [EventConfig(step=2, parameter="rules.stop_rule", value="total")]
+    with pytest.raises(ConfigError, match="rules.stop_rule"):
+        Model(cfg.model_copy(update={"events": events}))  # before any step
+    m = Model(cfg)
+    with pytest.raises(ConfigError, match="rules.stop_rule"):  # a live change: refused, nothing changed
+        m.apply_event(events[0])
+    assert m.live_config.rules.stop_rule.value == "axis"
+
+
+def test_run_backend_values_are_the_registered_backends():
+    """The configuration's list of backends and the registry cannot drift apart."""
+    assert [b.value for b in BackendName] == backend_names()
+    assert Model(load_config(None, overrides=["grid.nx=3", "grid.ny=3", "run.backend=reference"])).backend.name == "reference"
+    with pytest.raises(ConfigError, match="run.backend"):
+        load_config(None, overrides=["run.backend=cuda"])

@@ -10,10 +10,8 @@ from chuteflow.config import Config, load_config
 from chuteflow.errors import ConfigError, StateError
 from chuteflow.geometry import initial_depth, obstacle_mask, tilted_base
 from chuteflow.kernels import StepParams
-from chuteflow.kernels.reference import reference_step
+from chuteflow.kernels.backends import get_backend
 from chuteflow.state import State
-
-KERNELS = ("compiled", "reference")
 
 
 def _array(a, name: str, shape, dtype) -> np.ndarray:
@@ -72,6 +70,8 @@ def _load_depth(config: Config, solid) -> np.ndarray:
 class Model:
     """The automaton: ``config`` + ``state`` + ``step``.
 
+    The step is the backend named by ``run.backend`` (:mod:`chuteflow.kernels.backends`);
+    ``backend`` names another for this model, ``kernel`` is its older name.
     ``depth``, ``base``, ``solid`` (NumPy arrays, shape (ny, nx)): geometry made in Python,
     in place of the configuration's initial depth, tilted base and obstacle mask
     (:func:`build_state`).
@@ -81,8 +81,8 @@ class Model:
     0
     """
 
-    def __init__(self, config: Config | None = None, *, state: State | None = None, kernel: str = "compiled",
-                 depth=None, base=None, solid=None):
+    def __init__(self, config: Config | None = None, *, state: State | None = None, backend: str | None = None,
+                 kernel: str | None = None, depth=None, base=None, solid=None):
         config = config if config is not None else load_config()
         if config.rules.phi > 0 or config.rules.angle_deg > 0:
             from chuteflow.inclination import resolve_incline
@@ -92,17 +92,28 @@ class Model:
         #: the configuration the step uses now: ``config`` with the events applied so far
         self.live_config = config.model_copy(update={"events": []}) if config.events else config
         self._next_event = 0
-        if kernel not in KERNELS:
-            raise ConfigError(f"kernel = '{kernel}' is not allowed: expected one of {', '.join(KERNELS)}")
-        self.kernel = kernel
+        self.backend = get_backend(backend or kernel or config.run.backend.value)
         self.params = StepParams.from_config(self.config)
+        self._check_backend()
         fresh = state is None
         self.state = state if state is not None else build_state(self.config, depth=depth, base=base, solid=solid)
         if self.state.shape != (self.config.grid.ny, self.config.grid.nx):
             raise StateError(f"state shape {self.state.shape} does not match the grid (ny, nx) = ({self.config.grid.ny}, {self.config.grid.nx})")
-        self._packed = self.params.packed()
         # a given state (a checkpoint) already holds the edits of the events up to its step
         self._apply_due_events(edit_state=fresh)
+
+    def _check_backend(self) -> None:
+        """Refuse, before any step, a reading the backend lacks: in the configuration or set by
+        one of its events."""
+        self.backend.check(self.params)
+        if not self.backend.all_readings and any(e.parameter for e in self.config.events):
+            from chuteflow.events import apply_event
+
+            live = self.live_config
+            for event in self.config.events:
+                if event.parameter:
+                    live, _ = apply_event(live, None, event)
+                    self.backend.check(StepParams.from_config(live))
 
     def apply_event(self, event) -> int:
         """Apply one :class:`~chuteflow.config.parameters.EventConfig` now (the playground's
@@ -116,9 +127,10 @@ class Model:
 
     def _set_live(self, live) -> None:
         if live is not self.live_config:
+            params = StepParams.from_config(live)
+            self.backend.check(params)
             self.live_config = live
-            self.params = StepParams.from_config(live)
-            self._packed = self.params.packed()
+            self.params = params
 
     def _apply_due_events(self, *, edit_state: bool = True) -> None:
         events = self.config.events
@@ -146,38 +158,10 @@ class Model:
     def _advance(self, n: int, *, diagnostics: dict | None = None) -> None:
         if n <= 0:
             return
-        s = self.state
-        if self.kernel == "reference":
-            for k in range(n):
-                r = reference_step(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, s.step, self.params)
-                s.height, s.vx, s.vy, s.inflow_memory = r.height, r.vx, r.vy, r.inflow_memory
-                s.inflow += r.inflow
-                s.outflow += r.outflow
-                s.step += 1
-                if diagnostics is not None and k == n - 1:
-                    diagnostics.update(moved=r.moved, hop_x=r.hop_x, hop_y=r.hop_y)
-            return
-        from chuteflow.kernels.compiled import advance
-
-        fp, ip = self._packed
-        threads = self.config.run.threads
-        _set_threads(threads)
-        inflow, out = advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, s.step, n, fp, ip,
-                              diag=diagnostics)
-        s.inflow += inflow
-        s.outflow += out
-        s.step += n
+        self.backend.advance(self.state, n, self.params, run=self.config.run, diagnostics=diagnostics)
 
     def __repr__(self) -> str:
         from chuteflow.io.summary import model_summary
 
         return model_summary(self)
 
-
-def _set_threads(threads: int) -> None:
-    import numba
-
-    n = threads if threads > 0 else numba.config.NUMBA_NUM_THREADS
-    n = min(n, numba.config.NUMBA_NUM_THREADS)
-    if numba.get_num_threads() != n:
-        numba.set_num_threads(n)

@@ -119,12 +119,12 @@ class Simulation:
     """
 
     def __init__(self, config: Config | Model | str | None = None, *, state: State | None = None,
-                 kernel: str = "compiled", depth=None, base=None, solid=None):
+                 backend: str | None = None, kernel: str | None = None, depth=None, base=None, solid=None):
         if isinstance(config, Model):
             self.model = config
         else:
             cfg = config if isinstance(config, Config) else load_config(config)
-            self.model = Model(cfg, state=state, kernel=kernel, depth=depth, base=base, solid=solid)
+            self.model = Model(cfg, state=state, backend=backend, kernel=kernel, depth=depth, base=base, solid=solid)
         self.clock = Clock(self.model)
         self.writers: dict[str, _Entry] = {}
         self.callbacks: dict[str, _Entry] = {}

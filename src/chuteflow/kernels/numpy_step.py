@@ -5,7 +5,8 @@ with padded neighbour arrays, ``np.where`` and a scatter by ``np.bincount``. It 
 same rules as :mod:`chuteflow.kernels.reference` (same random source, same landing rule, every
 boundary kind) and agrees with it bit for bit as long as the deposits summed into one cell stay
 below 2**53 fixed-point units (``bincount`` adds in float64, exact for such integers) and
-materials stay below 2**53 units. It is not used by the model.
+materials stay below 2**53 units. The model runs it as ``run.backend = 'numpy'``
+(default readings only: :func:`unsupported_readings`).
 """
 
 from __future__ import annotations
@@ -179,22 +180,27 @@ def _neighbours(Z, B, solid, p: StepParams):
     return zl, zr, up, down
 
 
-def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
-    """One synchronous step; returns (Z, vx, vy, vin, inflow, outflow) as new arrays."""
+def unsupported_readings(p: StepParams) -> list[str]:
+    """The readings of ``p`` this step does not implement, as ``"section.key = 'value'"``."""
+    return [name for name, on in (("rules.solid_landing = 'deflect'", p.solid_landing != 0),
+                                  ("rules.solid_neighbour = 'continue'", p.solid_neighbour == 2),
+                                  ("rules.stop_rule = 'total'", p.stop_total), ("rules.memory = 'raw'", p.memory_raw),
+                                  ("rules.update = 'sequential'", p.sequential),
+                                  ("boundary.inflow_rule = 'held'", p.inflow_held),
+                                  ("boundary.no_flux_rule = 'transverse'", p.no_flux_transverse),
+                                  ("boundary.stress_free_rule = 'face'", p.stress_free_face),
+                                  ("boundary.free_outflow_rule = 'continue'", p.outflow_continue))
+            if on]
+
+
+def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams, *, diag: dict | None = None):
+    """One synchronous step; returns (Z, vx, vy, vin, inflow, outflow) as new arrays.
+    ``diag``, if a dict, receives the step's ``moved``, ``hop_x`` and ``hop_y``."""
     ny, nx = Z.shape
     n = ny * nx
     key = _step_key(p.seed, step)
     cells = np.arange(n, dtype=np.uint64).reshape(ny, nx)
-    if p.solid_landing != 0 or p.solid_neighbour == 2:
-        raise NotImplementedError("the NumPy yardstick implements solid_landing = 'walk_back' and "
-                                  "solid_neighbour = 'own' or 'surface' only")
-    off = [name for name, on in (("rules.stop_rule = 'total'", p.stop_total), ("rules.memory = 'raw'", p.memory_raw),
-                                 ("rules.update = 'sequential'", p.sequential),
-                                 ("boundary.inflow_rule = 'held'", p.inflow_held),
-                                 ("boundary.no_flux_rule = 'transverse'", p.no_flux_transverse),
-                                 ("boundary.stress_free_rule = 'face'", p.stress_free_face),
-                                 ("boundary.free_outflow_rule = 'continue'", p.outflow_continue))
-           if on]
+    off = unsupported_readings(p)
     if off:
         raise NotImplementedError(f"the NumPy yardstick implements the default readings only, not {', '.join(off)}")
     # solid neighbours seen at their empty surface: Z already holds it, no mask needed
@@ -236,6 +242,9 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
         wy = np.where(amount == 0, 0.0, wy)
     wx = np.where(solid, 0.0, wx)
     wy = np.where(solid, 0.0, wy)
+    if diag is not None:
+        diag.update(moved=amount, hop_x=np.where(amount > 0, kx, 0).astype(np.int32),
+                    hop_y=np.where(amount > 0, ky, 0).astype(np.int32))
     # scatter
     src = np.nonzero(amount.reshape(-1))[0]
     q = amount.reshape(-1)[src]
