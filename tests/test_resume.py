@@ -22,15 +22,18 @@ CFG = ["chute", "--set", "grid.nx=24", "--set", "grid.ny=40", "--set", "rules.ba
        "--set", "rules.delta=0.5", "--set", "run.output_every=10", "--set", "run.velocity=true",
        "--set", "run.flux=true", "--set", "run.seed=7", "--set", "run.threads=1"]
 
-# runs the CLI with os.fsync patched: the N-th fsync (one per checkpoint write, after the
-# temporary file is written and before it is renamed) touches a marker and hangs, so the
-# test can SIGKILL the run in the middle of a checkpoint write
+# runs the CLI with os.fsync patched: the N-th fsync of a checkpoint's temporary file (one per
+# checkpoint write, after the temporary file is written and before it is renamed) touches a
+# marker and hangs, so the test can SIGKILL the run in the middle of a checkpoint write
 WRAPPER = textwrap.dedent("""
     import os, sys, time
     marker, n_hang = sys.argv[1], int(sys.argv[2])
     real, calls = os.fsync, [0]
     def fsync(fd):
         real(fd)
+        name = os.readlink(f"/proc/self/fd/{fd}")
+        if ".ckpt.npz." not in name or not name.endswith(".tmp"):
+            return
         calls[0] += 1
         if calls[0] == n_hang:
             open(marker, "w").close()

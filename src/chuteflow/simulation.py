@@ -164,9 +164,9 @@ class Simulation:
         start = self.clock.step
         stop = until if until is not None else start + (self.config.run.steps if steps is None else steps)
         if not self._opened:
+            self._opened = True  # close() then closes (and unlocks) the writers opened so far
             for e in self.writers.values():
                 e.obj.open(self)
-            self._opened = True
         self._fire(start, None)
         while self.clock.step < stop:
             now = self.clock.step

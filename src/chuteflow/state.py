@@ -120,3 +120,57 @@ def check_fields(depth: np.ndarray, base: np.ndarray, solid: np.ndarray) -> None
         raise StateError("obstacles cover the whole domain: at least one cell must be open")
     if np.abs(base).max(initial=0) + np.abs(depth).max(initial=0) >= MAX_ABS_HEIGHT:
         raise StateError(f"heights must stay below {MAX_ABS_HEIGHT:.3g} h.u. in magnitude")
+
+
+#: dtype and shape (in terms of ny, nx) of every array of a state
+STATE_ARRAYS = {"height": (np.int64, 2), "base": (np.int64, 2), "solid": (np.bool_, 2),
+                "vx": (np.float64, 2), "vy": (np.float64, 2), "inflow_memory": (np.float64, 1)}
+
+
+def check_state(arrays, counters, shape: tuple[int, int], *, where: str = "state") -> None:
+    """Reject a state (a mapping or a :class:`State`) that the kernel must never see, with a
+    one-line reason: a wrong dtype or shape, a non-finite velocity memory, a height out of the
+    fixed-point range, material below the base or in a solid cell, negative counters, or a
+    volume budget that does not add up. ``counters`` holds step, inflow, outflow and
+    initial_volume (or is None to take them from a State)."""
+    get = (lambda k: getattr(arrays, k)) if isinstance(arrays, State) else arrays.__getitem__
+    if counters is None:
+        counters = {k: getattr(arrays, k) for k in ("step", "inflow", "outflow", "initial_volume")}
+    ny, nx = shape
+    a = {}
+    for name, (dtype, ndim) in STATE_ARRAYS.items():
+        x = get(name)
+        want = (ny, nx) if ndim == 2 else (nx,)
+        if not isinstance(x, np.ndarray) or x.dtype != dtype or x.shape != want:
+            got = f"{x.dtype} {x.shape}" if isinstance(x, np.ndarray) else type(x).__name__
+            raise StateError(f"{where}: '{name}' must be a {np.dtype(dtype)} array of shape {want}, got {got}")
+        a[name] = x
+    for name in ("vx", "vy", "inflow_memory"):
+        bad = ~np.isfinite(a[name])
+        if bad.any():
+            at = tuple(int(i) for i in np.argwhere(bad)[0])
+            raise StateError(f"{where}: '{name}' is not finite at {at}")
+    limit = int(MAX_ABS_HEIGHT) << 24
+    for name in ("height", "base"):
+        if a[name].size and int(np.abs(a[name]).max()) >= limit:
+            raise StateError(f"{where}: '{name}' is out of range (heights must stay below {MAX_ABS_HEIGHT:.3g} h.u.)")
+    depth = a["height"] - a["base"]
+    below = (depth < 0) & ~a["solid"]
+    if below.any():
+        j, i = np.argwhere(below)[0]
+        raise StateError(f"{where}: height is below the base at (y={j}, x={i}) (depth must be >= 0)")
+    inside = (depth != 0) & a["solid"]
+    if inside.any():
+        j, i = np.argwhere(inside)[0]
+        raise StateError(f"{where}: the solid cell (y={j}, x={i}) holds material")
+    if a["solid"].all():
+        raise StateError(f"{where}: every cell is solid: at least one cell must be open")
+    for k in ("step", "inflow", "outflow", "initial_volume"):
+        v = counters[k]
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
+            raise StateError(f"{where}: {k} = {v!r} must be an integer >= 0")
+    volume = int(depth[~a["solid"]].sum(dtype=np.int64))
+    error = volume + int(counters["outflow"]) - int(counters["inflow"]) - int(counters["initial_volume"])
+    if error != 0:
+        raise StateError(f"{where}: the volume budget does not add up (volume + outflow - inflow - initial "
+                         f"= {error} units, not 0)")

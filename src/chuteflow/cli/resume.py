@@ -18,22 +18,51 @@ _SUFFIX = ".ckpt.npz"
 
 
 def find_checkpoint(source: str) -> Path:
-    """The checkpoint named by ``source``: a checkpoint file, or a run output whose
-    ``OUT.ckpt.npz`` exists next to it."""
+    """The checkpoint file named by ``source``: a checkpoint file, or a run output whose
+    ``OUT.ckpt.npz`` (or ``OUT.ckpt.npz.prev``) exists next to it. Either name may be missing
+    after a kill (see :func:`chuteflow.io.checkpoint.newest_checkpoint`)."""
     p = Path(source)
-    if p.name.endswith(_SUFFIX) or p.suffix == ".npz":
-        if not p.exists():
-            prev = p.with_name(p.name + ".prev")
-            hint = f" (its previous version '{prev}' exists: pass that)" if prev.exists() else ""
-            raise ChuteflowError(f"checkpoint '{p}' does not exist{hint}")
+    if p.name.endswith(_SUFFIX) or p.suffix in (".npz", ".prev"):
         return p
     sibling = p.with_name(p.name + _SUFFIX)
-    if sibling.exists():
+    if sibling.exists() or sibling.with_name(sibling.name + ".prev").exists():
         return sibling
     if p.exists():
-        raise ChuteflowError(f"'{p}' is not a checkpoint and has no checkpoint '{sibling}' next to it "
-                             f"(run with --checkpoint-every N to write one)")
+        return sibling  # a run without a checkpoint: it restarts from its first step
     raise ChuteflowError(f"checkpoint '{p}' does not exist")
+
+
+def _restart_point(ckpt: Path, out: Optional[Path]):
+    """(config, state, why) to continue from: the newest checkpoint that loads, or -- when the
+    run was killed before its first checkpoint was complete -- the run's own configuration at
+    step 0 (state None)."""
+    from chuteflow.io.checkpoint import newest_checkpoint
+
+    base = ckpt.with_name(ckpt.name[: -len(".prev")]) if ckpt.name.endswith(".prev") else ckpt
+    if ckpt.name.endswith(".prev") or base.exists() or base.with_name(base.name + ".prev").exists():
+        if ckpt != base:  # asked for the previous one by name: that one
+            from chuteflow.io import load_checkpoint
+
+            cfg, state = load_checkpoint(ckpt)
+            return ckpt, cfg, state
+        used, cfg, state, skipped = newest_checkpoint(base)
+        for why in skipped:
+            log.warning("%s; using '%s' (step %d)", why, used, state.step)
+        return used, cfg, state
+    run = out if out is not None else default_output(base)
+    if run is not None and run.exists():
+        from chuteflow.io import open_run
+
+        try:
+            cfg = open_run(run).config
+        except ChuteflowError:
+            raise ChuteflowError(f"checkpoint '{base}' does not exist, and '{run}' is not a readable run to restart") from None
+        if cfg.run.checkpoint_every <= 0:
+            raise ChuteflowError(f"'{run}' is not a checkpoint and has no checkpoint '{base}' next to it "
+                                 f"(run with --checkpoint-every N to write one)")
+        log.warning("no checkpoint of '%s' was completed: it restarts from step 0", run)
+        return None, cfg, None
+    raise ChuteflowError(f"checkpoint '{base}' does not exist")
 
 
 def default_output(ckpt: Path) -> Path | None:
@@ -65,15 +94,14 @@ def resume(
     """
     from chuteflow.cli.running import run_to_output
     from chuteflow.config import load_config
-    from chuteflow.io import load_checkpoint
 
     if steps is not None and until is not None:
         raise ConfigError("give either --steps or --until, not both")
     if steps is not None and steps < 0:
         raise ConfigError(f"--steps {steps} must be >= 0")
     ckpt = find_checkpoint(checkpoint)
-    cfg, state = load_checkpoint(ckpt)
-    start = state.step
+    used, cfg, state = _restart_point(ckpt, out)
+    start = state.step if state is not None else 0
     if until is None:
         until = start + steps if steps is not None else cfg.run.steps
     if until < start:
@@ -91,7 +119,7 @@ def resume(
         overrides.append(f"run.checkpoint_every={checkpoint_every}")
     cfg = load_config(cfg, overrides=overrides)
     if out is None:
-        out = default_output(ckpt)
+        out = default_output(used or ckpt)
         if out is None:
             raise ConfigError(f"cannot tell which output '{ckpt}' belongs to; pass --out PATH")
     append = out.exists() and not overwrite

@@ -10,6 +10,7 @@ import typer
 
 from chuteflow.io import CheckpointWriter, DatasetWriter
 from chuteflow.io.dataset import check_output_path
+from chuteflow.io.safety import WriteLock
 from chuteflow.simulation import AnyOf, IterationInterval, Simulation, SpecifiedSteps
 
 
@@ -67,8 +68,15 @@ def add_standard_outputs(sim: Simulation, out: Path, *, start: int, stop: int, o
 def run_to_output(cfg, out: Path, *, overwrite: bool = False, quiet: bool = False, state=None,
                   append: bool = False, until: int | None = None) -> Simulation:
     out = Path(out)
+    # a second writer of this output (or of its checkpoint) is refused here, before anything
+    with WriteLock(out, checkpoint_path(out)):
+        return _run_locked(cfg, out, overwrite=overwrite, quiet=quiet, state=state, append=append, until=until)
+
+
+def _run_locked(cfg, out: Path, *, overwrite, quiet, state, append, until) -> Simulation:
     if not append:
         check_output_path(out, overwrite=overwrite)
+    check_output_path(checkpoint_path(out), overwrite=True)
     sim = Simulation(cfg, state=state)  # builds and validates the state before any file is made
     start = sim.clock.step
     stop = until if until is not None else start + cfg.run.steps

@@ -1,84 +1,196 @@
 """Checkpoints: the whole state, bit for bit, with the configuration that produced it.
 
-Written atomically: to a temporary file in the same directory, fsynced, then renamed over the
-target; the previous checkpoint is kept as ``<name>.prev``. A reader therefore always finds a
-complete checkpoint, even if the writer was killed (SIGKILL) in the middle of a write.
+A checkpoint is a NumPy ``.npz`` of the state's arrays, a ``meta`` JSON string and a
+``checksum`` (SHA-256 of the meta and of every array's dtype, shape and bytes): a truncated,
+damaged or hand-edited file is refused, and every array is checked (shape, dtype, finiteness,
+range, depth >= 0, the volume budget) before anything runs.
+
+Written so that a kill at any moment leaves a complete checkpoint in place (after the first):
+
+1. the new checkpoint goes to a temporary file in the same directory and is fsynced;
+2. the current one gets a second name, ``<name>.prev`` (a hard link, or a copy where links are
+   not supported), so ``<name>`` itself is never missing;
+3. the temporary file is renamed over ``<name>``, and the directory is fsynced.
+
+:func:`newest_checkpoint` picks, of ``<name>`` and ``<name>.prev``, the newest one that loads.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
+import shutil
 import tempfile
+import zipfile
+import zlib
 from pathlib import Path
 
 import numpy as np
 
 from chuteflow.config import Config, config_from_dict
-from chuteflow.errors import OutputError, StateError
+from chuteflow.errors import ChuteflowError, OutputError, StateError
 from chuteflow.kernels.fixedpoint import FRAC_BITS
-from chuteflow.state import State
+from chuteflow.state import State, check_state
 
 _FIELDS = ("height", "base", "solid", "vx", "vy", "inflow_memory")
+_META_INTS = ("step", "inflow", "outflow", "initial_volume")
 
 
-def save_checkpoint(state: State, config: Config, path: str | Path) -> Path:
+def _checksum(meta_json: str, arrays: dict) -> str:
+    h = hashlib.sha256(meta_json.encode("utf-8"))
+    for k in _FIELDS:
+        a = np.ascontiguousarray(arrays[k])
+        h.update(f"{k}:{a.dtype.str}:{a.shape}".encode())
+        h.update(a.tobytes())
+    return h.hexdigest()
+
+
+def _npz_path(path: str | Path) -> Path:
     p = Path(path)
     if p.suffix != ".npz":
         p = p.with_suffix(p.suffix + ".npz") if p.suffix else p.with_suffix(".npz")
-    meta = {
+    return p
+
+
+def save_checkpoint(state: State, config: Config, path: str | Path) -> Path:
+    from chuteflow.io.dataset import fsync_dir
+    from chuteflow.io.safety import check_target
+
+    p = _npz_path(path)
+    check_target(p, overwrite=True, what="checkpoint", directory=False)
+    meta = json.dumps({
         "step": state.step, "inflow": str(state.inflow), "outflow": str(state.outflow),
         "initial_volume": str(state.initial_volume), "fixed_point_bits": FRAC_BITS,
         "config": config.to_dict(),
-    }
+    })
+    arrays = {k: getattr(state, k) for k in _FIELDS}
     try:
         fd, tmp = tempfile.mkstemp(prefix=p.name + ".", suffix=".tmp", dir=p.parent)
     except OSError as exc:
         raise OutputError(f"checkpoint '{p}' cannot be written: {exc.strerror}") from None
+    prev = p.with_name(p.name + ".prev")
     try:
         with os.fdopen(fd, "wb") as f:
-            np.savez(f, meta=np.array(json.dumps(meta)), **{k: getattr(state, k) for k in _FIELDS})
+            np.savez(f, meta=np.array(meta), checksum=np.array(_checksum(meta, arrays)), **arrays)
             f.flush()
             os.fsync(f.fileno())
         if p.exists():
-            os.replace(p, p.with_name(p.name + ".prev"))
+            link = f"{tmp}.prev.tmp"
+            try:
+                os.link(p, link)
+            except OSError:  # a file system without hard links: a copy, synced
+                shutil.copyfile(p, link)
+                with open(link, "rb") as g:
+                    os.fsync(g.fileno())
+            os.replace(link, prev)  # <name> and <name>.prev: both the last checkpoint
         os.replace(tmp, p)
+        fsync_dir(p.parent)
+    except OSError as exc:
+        _cleanup(tmp)
+        raise OutputError(f"checkpoint '{p}' cannot be written ({exc.strerror or exc}); "
+                          f"the previous checkpoint is kept") from None
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        _cleanup(tmp)
         raise
     return p
 
 
+def _cleanup(tmp: str) -> None:
+    for f in (tmp, f"{tmp}.prev.tmp"):
+        if os.path.exists(f):
+            os.unlink(f)
+
+
 def load_checkpoint(path: str | Path) -> tuple[Config, State]:
+    """The configuration and state of a checkpoint, every array and counter validated."""
     p = Path(path)
     if not p.exists():
         raise StateError(f"checkpoint '{p}' does not exist")
+    if not p.is_file():
+        raise StateError(f"checkpoint '{p}' is not a file")
+    bad = f"checkpoint '{p}' is not a readable chuteflow checkpoint"
     try:
         with np.load(p, allow_pickle=False) as z:
-            meta = json.loads(str(z["meta"]))
+            if not isinstance(z, np.lib.npyio.NpzFile):
+                raise StateError(f"{bad} (not an .npz archive)")
+            missing = [k for k in ("meta", "checksum", *_FIELDS) if k not in z.files]
+            if missing:
+                raise StateError(f"{bad}: it has no {', '.join(missing)}")
+            meta_json = str(z["meta"][()])
+            stored = str(z["checksum"][()])
             arrays = {k: z[k] for k in _FIELDS}
-    except (OSError, ValueError, KeyError) as exc:
-        raise StateError(f"checkpoint '{p}' is not a readable chuteflow checkpoint ({exc.__class__.__name__})") from None
+    except ChuteflowError:
+        raise
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, zlib.error, UnicodeDecodeError) as exc:
+        raise StateError(f"{bad} ({exc.__class__.__name__}: the file is truncated or damaged)") from None
+    if _checksum(meta_json, arrays) != stored:
+        raise StateError(f"checkpoint '{p}' fails its checksum: the file is damaged or was edited")
+    try:
+        meta = json.loads(meta_json)
+    except ValueError:
+        raise StateError(f"{bad}: its meta is not JSON") from None
+    if not isinstance(meta, dict):
+        raise StateError(f"{bad}: its meta is not a JSON object")
     if meta.get("fixed_point_bits") != FRAC_BITS:
         raise StateError(f"checkpoint '{p}' uses {meta.get('fixed_point_bits')} fixed-point bits, this chuteflow uses {FRAC_BITS}")
+    counters = {}
+    for k in _META_INTS:
+        v = meta.get(k)
+        try:
+            if isinstance(v, bool) or isinstance(v, float) or v is None:
+                raise ValueError
+            counters[k] = int(v)
+        except (TypeError, ValueError):
+            raise StateError(f"checkpoint '{p}': meta '{k}' = {v!r} is not an integer") from None
+    if not isinstance(meta.get("config"), dict):
+        raise StateError(f"{bad}: its meta has no config")
     config = config_from_dict(meta["config"])
-    state = State(height=arrays["height"], base=arrays["base"], solid=arrays["solid"].astype(bool),
-                  vx=arrays["vx"], vy=arrays["vy"], inflow_memory=arrays["inflow_memory"],
-                  step=int(meta["step"]), inflow=int(meta["inflow"]), outflow=int(meta["outflow"]),
-                  initial_volume=int(meta["initial_volume"]))
+    check_state(arrays, counters, (config.grid.ny, config.grid.nx), where=f"checkpoint '{p}'")
+    state = State(height=arrays["height"], base=arrays["base"], solid=arrays["solid"],
+                  vx=arrays["vx"], vy=arrays["vy"], inflow_memory=arrays["inflow_memory"], **{
+                      k: counters[k] for k in ("step", "inflow", "outflow", "initial_volume")})
     return config, state
 
 
+def newest_checkpoint(path: str | Path) -> tuple[Path, Config, State, list[str]]:
+    """Of ``path`` and ``path.prev``, the checkpoint with the latest step that loads; with the
+    reasons the others were passed over. A :class:`StateError` when neither loads."""
+    p = Path(path)
+    found, why = [], []
+    for c in (p, p.with_name(p.name + ".prev")):
+        if not c.exists():
+            continue
+        try:
+            cfg, st = load_checkpoint(c)
+        except ChuteflowError as exc:
+            why.append(str(exc))
+            continue
+        found.append((st.step, c, cfg, st))
+    if not found:
+        if why:
+            raise StateError("; ".join(why))
+        raise StateError(f"checkpoint '{p}' does not exist")
+    step, c, cfg, st = max(found, key=lambda t: t[0])
+    return c, cfg, st, why
+
+
 class CheckpointWriter:
-    """A writer for :class:`~chuteflow.simulation.Simulation` that saves a checkpoint."""
+    """A writer for :class:`~chuteflow.simulation.Simulation` that saves a checkpoint; it holds
+    the checkpoint's write lock from ``open`` to ``close``."""
 
     needs_diagnostics = False
 
     def __init__(self, path: str | Path):
         self.path = Path(path)
+        self._locked = False
 
     def open(self, sim) -> None:
+        from chuteflow.io.safety import acquire, check_target
+
+        acquire(self.path, what="checkpoint")
+        self._locked = True
+        check_target(self.path, overwrite=True, what="checkpoint", directory=False)
         # temporary files of a writer that was killed before its rename are garbage
         if self.path.parent.is_dir():
             for stale in self.path.parent.glob(self.path.name + ".*.tmp"):
@@ -91,4 +203,8 @@ class CheckpointWriter:
         save_checkpoint(sim.state, sim.config, self.path)
 
     def close(self, sim) -> None:
-        pass
+        from chuteflow.io.safety import release
+
+        if self._locked:
+            self._locked = False
+            release(self.path)

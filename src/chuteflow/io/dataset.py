@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -17,6 +18,7 @@ import xarray as xr
 
 from chuteflow.config import Config, config_from_dict, config_to_toml
 from chuteflow.errors import OutputError
+from chuteflow.io.safety import acquire, check_target, release, remove_target
 from chuteflow.kernels.fixedpoint import FRAC_BITS, INV_SCALE
 
 CONVENTIONS = "CF-1.10"
@@ -127,27 +129,25 @@ def output_format(path: Path, default: str = "netcdf") -> str:
 
 
 def check_output_path(path: str | Path, *, overwrite: bool = False) -> Path:
-    """Fail early, with one line, if ``path`` cannot be written (before anything is computed)."""
+    """Fail early, with one line, if ``path`` cannot be written (before anything is computed):
+    see :func:`chuteflow.io.safety.check_target` for what ``overwrite`` may replace."""
     p = Path(path)
-    if p.exists() and not overwrite:
-        raise OutputError(f"output '{p}' already exists; choose another path or pass --overwrite")
-    if p.exists() and p.is_dir() and output_format(p) != "zarr":
-        raise OutputError(f"output '{p}' is a directory")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.exists():
-        raise OutputError(f"output '{p}' cannot be written: directory '{parent}' does not exist")
-    if not parent.is_dir():
-        raise OutputError(f"output '{p}' cannot be written: '{parent}' is not a directory")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"output '{p}' cannot be written: no write permission in '{parent}'")
-    return p
+    return check_target(p, overwrite=overwrite, directory=None if output_format(p) == "zarr" else False)
 
 
 class DatasetWriter:
     """Appends snapshots to a NetCDF (``.nc``) or Zarr (``.zarr``) store.
 
-    NetCDF: written with the netCDF4 library along an unlimited ``time`` dimension and synced
-    after every snapshot. Zarr: each snapshot is appended along ``time`` (``to_zarr(append_dim)``).
+    NetCDF: written with the netCDF4 library along an unlimited ``time`` dimension. HDF5 rewrites
+    its metadata in place when a dataset grows, and a write that fails half-way (a full disk, a
+    file-size limit) leaves a file nobody can open; so every snapshot is appended to a copy of
+    the file, which is fsynced and renamed over it (the file on disk is always the complete file
+    of the last snapshot; the copy costs the file's size per snapshot, see docs/output.md).
+    Zarr: each snapshot is appended along ``time`` (``to_zarr(append_dim)``); a failed append
+    leaves the earlier snapshots whole (chunks are separate files).
+
+    The writer holds the output's write lock (:mod:`chuteflow.io.safety`) from ``open`` to
+    ``close``.
     """
 
     def __init__(self, path: str | Path, *, format: str | None = None, velocity: bool = False,
@@ -161,14 +161,28 @@ class DatasetWriter:
         self._n = 0
 
     def open(self, sim) -> None:
-        if self.append and self.path.exists():
-            self._open_append(sim)
-            return
-        check_output_path(self.path, overwrite=self.overwrite)
-        if self.overwrite and self.path.exists():
-            import shutil
+        acquire(self.path)
+        self._locked = True
+        try:
+            # copies of a writer killed before its rename are garbage (we hold the lock)
+            for stale in self.path.parent.glob(f".{self.path.name}.*.tmp"):
+                stale.unlink(missing_ok=True)
+            if self.append and self.path.exists():
+                self._open_append(sim)
+                return
+            check_output_path(self.path, overwrite=self.overwrite)
+            # a NetCDF file is replaced by the rename of the first snapshot's file; a directory
+            # cannot be renamed over, it goes now
+            if self.overwrite and os.path.lexists(self.path) and (self.path.is_dir() or self.format == "zarr"):
+                remove_target(self.path)
+        except BaseException:
+            self._unlock()
+            raise
 
-            shutil.rmtree(self.path) if self.path.is_dir() else self.path.unlink()
+    def _unlock(self) -> None:
+        if getattr(self, "_locked", False):
+            self._locked = False
+            release(self.path)
 
     # -- appending (resume) -------------------------------------------------------------------
     def _expected_vars(self, sim) -> set:
@@ -230,10 +244,7 @@ class DatasetWriter:
             keep = self._keep(times, start)
             if np.any(np.diff(times[:keep]) <= 0):
                 raise OutputError(f"output '{self.path}' has snapshot steps out of order; choose another --out")
-            try:
-                self._nc = netCDF4.Dataset(self.path, "a")
-            except OSError as exc:
-                raise OutputError(f"output '{self.path}' cannot be opened to append: {exc.strerror or exc}") from None
+            self._nc = True  # the file exists: every snapshot goes to a copy of it
             self._n = keep
             return
         # zarr: trim every time-indexed array to the snapshots before ``start``
@@ -286,42 +297,84 @@ class DatasetWriter:
 
         first = self._nc is None
         ds = snapshot_dataset(sim.model, diagnostics, velocity=self.velocity, flux=self.flux, static=first)
+        p = self.path
+        tmp = p.with_name(f".{p.name}.{os.getpid()}.tmp")
         try:
             if first:
-                nc = netCDF4.Dataset(self.path, "w", format="NETCDF4")
-                ny, nx = sim.state.shape
-                nc.createDimension("time", None)
-                nc.createDimension("y", ny)
-                nc.createDimension("x", nx)
-                for k, v in ds.attrs.items():
-                    nc.setncattr(k, v)
+                nc = netCDF4.Dataset(tmp, "w", format="NETCDF4", clobber=True)
+                try:
+                    _define_netcdf(nc, ds, sim.state.shape)
+                except BaseException:
+                    nc.close()
+                    raise
+                self._n = 0
+            else:
+                shutil.copyfile(p, tmp)
+                nc = netCDF4.Dataset(tmp, "a")
+            try:
+                i = self._n
                 for name in ds.variables:
                     var = ds.variables[name]
-                    chunks = None
-                    if var.dims and var.dims[0] == "time" and var.ndim == 3:
-                        chunks = (1, ny, nx)
-                    v = nc.createVariable(name, var.dtype, var.dims, zlib=var.ndim == 3, complevel=1, chunksizes=chunks)
-                    for ak, av in var.attrs.items():
-                        v.setncattr(ak, av)
-                    if "time" not in var.dims:
-                        v[...] = var.values
-                self._nc = nc
-                self._n = 0
-            nc = self._nc
-            i = self._n
-            for name in ds.variables:
-                var = ds.variables[name]
-                if var.dims and var.dims[0] == "time":
-                    nc.variables[name][i:i + 1, ...] = var.values
-            nc.sync()
+                    if var.dims and var.dims[0] == "time":
+                        nc.variables[name][i:i + 1, ...] = var.values
+            finally:
+                nc.close()
+            durable_replace(tmp, p)
+            self._nc = True
             self._n += 1
-        except OSError as exc:
-            raise OutputError(f"output '{self.path}' cannot be written: {exc.strerror or exc}") from None
+        except (OSError, RuntimeError) as exc:
+            raise OutputError(f"output '{p}' cannot be written ({getattr(exc, 'strerror', None) or exc}); "
+                              f"the {self._n} snapshot(s) written before are kept") from None
+        finally:
+            if os.path.exists(tmp):
+                os.unlink(tmp)
 
     def close(self, sim) -> None:
-        if self._nc is not None:
-            self._nc.close()
-            self._nc = None
+        self._nc = None
+        self._unlock()
+
+
+def _define_netcdf(nc, ds: xr.Dataset, shape: tuple[int, int]) -> None:
+    """Dimensions, attributes, variables and static fields of a new NetCDF run."""
+    ny, nx = shape
+    nc.createDimension("time", None)
+    nc.createDimension("y", ny)
+    nc.createDimension("x", nx)
+    for k, v in ds.attrs.items():
+        nc.setncattr(k, v)
+    for name in ds.variables:
+        var = ds.variables[name]
+        chunks = (1, ny, nx) if var.dims and var.dims[0] == "time" and var.ndim == 3 else None
+        v = nc.createVariable(name, var.dtype, var.dims, zlib=var.ndim == 3, complevel=1, chunksizes=chunks)
+        for ak, av in var.attrs.items():
+            v.setncattr(ak, av)
+        if "time" not in var.dims:
+            v[...] = var.values
+
+
+def durable_replace(tmp: str | Path, target: str | Path) -> None:
+    """fsync ``tmp``, rename it over ``target`` and fsync the folder: after a crash the target
+    is either the old file or the new one, whole."""
+    fd = os.open(tmp, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+    os.replace(tmp, target)
+    fsync_dir(Path(target).parent)
+
+
+def fsync_dir(folder: str | Path) -> None:
+    try:
+        fd = os.open(folder if str(folder) else ".", os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems do not sync directories
+        pass
+    finally:
+        os.close(fd)
 
 
 def zarr_dims(array) -> tuple:

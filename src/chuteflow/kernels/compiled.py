@@ -54,6 +54,7 @@ from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
+    check_kernel_arrays,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -1081,6 +1082,7 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
         return 0, 0
     import numba
 
+    check_kernel_arrays(Z, B, solid, vx, vy, vin, fp, ip)
     ny, nx = Z.shape
     want = diag is not None
     shape = (ny, nx)

@@ -92,3 +92,23 @@ class StepParams:
         i[I_SOLID_LANDING], i[I_NO_SLIP_RULE] = self.solid_landing, self.no_slip_rule
         i[I_SOLID_NEIGHBOUR] = self.solid_neighbour
         return f, i
+
+
+def check_kernel_arrays(Z, B, solid, vx, vy, vin, fp=None, ip=None) -> None:
+    """Refuse, before compiled code sees them, arrays of the wrong dtype, shape or layout: the
+    kernel indexes them without bounds checks, so a wrong-shaped one would read or write out
+    of bounds."""
+    if not isinstance(Z, np.ndarray) or Z.ndim != 2:
+        raise ValueError(f"kernel input 'height' must be a 2-D int64 array, got {getattr(Z, 'shape', type(Z).__name__)}")
+    ny, nx = Z.shape
+    want = {"height": (Z, np.int64, (ny, nx)), "base": (B, np.int64, (ny, nx)), "solid": (solid, np.bool_, (ny, nx)),
+            "vx": (vx, np.float64, (ny, nx)), "vy": (vy, np.float64, (ny, nx)), "inflow_memory": (vin, np.float64, (nx,))}
+    if fp is not None:
+        want["fp"] = (fp, np.float64, (N_F,))
+        want["ip"] = (ip, np.int64, (N_I,))
+    for name, (a, dtype, shape) in want.items():
+        if not isinstance(a, np.ndarray) or a.dtype != dtype or a.shape != shape or not a.flags.c_contiguous:
+            got = f"{a.dtype} {a.shape}" if isinstance(a, np.ndarray) else type(a).__name__
+            raise ValueError(f"kernel input '{name}' must be a C-contiguous {np.dtype(dtype)} array of shape {shape}, got {got}")
+    if ny < 1 or nx < 1:
+        raise ValueError(f"kernel input: the grid {ny}x{nx} is empty")

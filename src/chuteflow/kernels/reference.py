@@ -17,7 +17,7 @@ import numpy as np
 
 from chuteflow.boundaries import BoundaryKind, CODES
 from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
-from chuteflow.kernels.params import StepParams
+from chuteflow.kernels.params import StepParams, check_kernel_arrays
 
 _MASK = (1 << 64) - 1
 _KIND = {code: kind for kind, code in CODES.items()}
@@ -207,6 +207,7 @@ class _Grid:
 
 def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams) -> StepResult:
     """One synchronous step of the model (pure: the inputs are not modified)."""
+    check_kernel_arrays(Z, B, solid, vx, vy, inflow_memory)
     g = _Grid(Z, B, solid, p)
     ny, nx = g.ny, g.nx
     new_vx = np.array(vx, dtype=np.float64, copy=True)
