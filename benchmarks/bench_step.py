@@ -178,7 +178,16 @@ def main(argv=None) -> int:
     ap.add_argument("--target-rounds", type=int, default=None,
                     help="extra rounds, spread over the run, of the rows the targets use and of the "
                          "bandwidth (default 3; 0 in --quick)")
+    ap.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
     a = ap.parse_args(argv)
+    from chuteflow.errors import ChuteflowError
+    from chuteflow.io.safety import check_target
+
+    try:  # the chuteflow rule for what a writer may replace, checked before the long run
+        check_target(a.json, overwrite=a.overwrite, what="--json", directory=False)
+    except ChuteflowError as exc:
+        print(f"bench_step: error: {exc}", file=sys.stderr)
+        return 2
     quick = a.quick
     sizes = a.sizes or ([256, 1024] if quick else [128, 256, 512, 1024, 2048, 4096])
     rules = a.rules or (["visc_noise"] if quick else list(RULES))
@@ -254,7 +263,10 @@ def main(argv=None) -> int:
     targets = check_targets(rows, bw)
     json_out = {"info": info, "bytes_per_cell_update": BYTES_PER_CELL, "bandwidth_GBps": bw, "rows": rows,
                 "paper_case": paper, "startup": st, "targets": targets}
-    a.json.write_text(json.dumps(json_out, indent=1, default=float))
+    check_target(a.json, overwrite=a.overwrite, what="--json", directory=False)
+    tmp = a.json.with_name(f".{a.json.name}.tmp")
+    tmp.write_text(json.dumps(json_out, indent=1, default=float))
+    os.replace(tmp, a.json)
     print(f"# wrote {a.json}")
     return 0
 

@@ -35,13 +35,9 @@ def _load_depth(config: Config, solid) -> np.ndarray:
     f = config.initial.file
     if not f:
         raise ConfigError("initial.file is empty: kind = 'file' needs the path of a .npy array of depth")
-    try:
-        depth = np.load(Path(f), allow_pickle=False).astype(np.float64)
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"initial.file = '{f}': cannot be read as a .npy array ({exc.__class__.__name__})") from None
-    shape = (config.grid.ny, config.grid.nx)
-    if depth.shape != shape:
-        raise ConfigError(f"initial.file = '{f}': shape {depth.shape} does not match the grid (ny, nx) = {shape}")
+    from chuteflow.geometry.files import load_npy
+
+    depth = load_npy(f, key="initial.file", shape=(config.grid.ny, config.grid.nx)).astype(np.float64)
     return np.where(solid, 0.0, depth)
 
 

@@ -48,6 +48,7 @@ def analyze(
     last: Optional[int] = typer.Option(None, "--last", help="use only the last N snapshots for time-series analyses"),
     as_json: bool = typer.Option(False, "--json", help="print the full results as JSON"),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="also write the JSON results to this file"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing results file"),
 ):
     """Measure a run: slope histogram, roughness growth, bump velocity, shock position and
     flow regime, stripe wavelength, velocity profiles, chevrons, lattice vectors.
@@ -68,9 +69,12 @@ def analyze(
     if last is not None and last < 1:
         raise ChuteflowError(f"--last {last} must be >= 1")
     if out is not None:
-        check_writable(out, {".json": "json"}, what="results file")
+        check_writable(out, {".json": "json"}, what="results file", overwrite=overwrite)
+    from chuteflow.io.dataset import reading
+
     result = open_run(run)
-    ds = result.data.load()
+    with reading(run):
+        ds = result.data.load()
     index = time_index(ds, time)
     try:
         results = analyze_dataset(ds, names, time=index, last=last)
@@ -85,6 +89,7 @@ def analyze(
         tmp = atomic_target(out)
         try:
             Path(tmp).write_text(text + "\n", encoding="utf-8")
+            check_writable(out, {".json": "json"}, what="results file", overwrite=overwrite)
             commit(tmp, out)
         finally:
             if Path(tmp).exists():

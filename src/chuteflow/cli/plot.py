@@ -23,6 +23,7 @@ def plot(
     dpi: int = typer.Option(150, "--dpi", help="resolution of PNG output", min=10, max=2400),
     detrend: bool = typer.Option(False, "--detrend", help="relief: subtract the best-fit plane (bumps on a chute)"),
     measure: Optional[str] = typer.Option(None, "--measure", help="sweep store: the measure to draw (default: the first)"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing figure file"),
 ):
     """Draw one figure of a run: shaded relief, 3D surface, depth map (obstacles drawn),
     slope histogram, velocity profiles or space-time diagram.
@@ -38,7 +39,7 @@ def plot(
     if is_sweep_store(run):
         from chuteflow.sweeps import plot_sweep
 
-        check_writable(out, FIGURE_FORMATS)
+        check_writable(out, FIGURE_FORMATS, overwrite=overwrite)
         plot_sweep(run, out, measure=measure, dpi=dpi)
         if not _STATE.get("quiet"):
             typer.echo(f"wrote {out}")
@@ -46,13 +47,15 @@ def plot(
 
     if kind not in KINDS:
         raise ChuteflowError(f"--kind '{kind}' is not one of {', '.join(KINDS)}")
-    check_writable(out, FIGURE_FORMATS)  # before any work
+    check_writable(out, FIGURE_FORMATS, overwrite=overwrite)  # before any work
     from chuteflow.io import open_run
+    from chuteflow.io.dataset import reading
 
     result = open_run(run)
     options = {"detrend": True} if (detrend and kind == "relief") else {}
-    fig = snapshot_figure(result, kind, time=time, **options)
-    save_figure(fig, out, dpi=dpi)
+    with reading(run):
+        fig = snapshot_figure(result, kind, time=time, **options)
+    save_figure(fig, out, dpi=dpi, overwrite=overwrite)
     if not _STATE.get("quiet"):
         typer.echo(f"wrote {out}")
 
@@ -66,6 +69,7 @@ def animate(
     stride: int = typer.Option(1, "--stride", help="use every N-th snapshot"),
     dpi: int = typer.Option(100, "--dpi", help="resolution", min=10, max=600),
     detrend: bool = typer.Option(False, "--detrend", help="relief: subtract the best-fit plane of each frame"),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing animation file"),
 ):
     """Animate every snapshot of a run to MP4 or GIF.
 
@@ -80,8 +84,9 @@ def animate(
         raise ChuteflowError(f"--fps {fps:g} must lie in (0, 1000]")
     if stride < 1:
         raise ChuteflowError(f"--stride {stride} must be >= 1")
-    check_writable(out, ANIMATION_FORMATS, what="animation")
+    check_writable(out, ANIMATION_FORMATS, what="animation", overwrite=overwrite)
     from chuteflow.io import open_run
+    from chuteflow.io.dataset import reading
 
     result = open_run(run)
     bar = None
@@ -89,12 +94,13 @@ def animate(
         from rich.progress import Progress
 
         bar = Progress(transient=True)
-    if bar is None:
-        _animate(result, out, kind=kind, fps=fps, stride=stride, dpi=dpi, detrend=detrend)
-    else:
-        with bar:
-            task = bar.add_task("frames", total=None)
-            _animate(result, out, kind=kind, fps=fps, stride=stride, dpi=dpi, detrend=detrend,
-                     progress=lambda done, total: bar.update(task, completed=done, total=total))
+    with reading(run):
+        if bar is None:
+            _animate(result, out, kind=kind, fps=fps, stride=stride, dpi=dpi, detrend=detrend, overwrite=overwrite)
+        else:
+            with bar:
+                task = bar.add_task("frames", total=None)
+                _animate(result, out, kind=kind, fps=fps, stride=stride, dpi=dpi, detrend=detrend, overwrite=overwrite,
+                         progress=lambda done, total: bar.update(task, completed=done, total=total))
     if not _STATE.get("quiet"):
         typer.echo(f"wrote {out}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shlex
 import sys
 import time
@@ -12,6 +13,7 @@ import typer
 
 from chuteflow.cli.main import SetOpt, app
 from chuteflow.errors import ChuteflowError, OutputError
+from chuteflow.io.safety import check_target
 
 
 @app.command()
@@ -42,6 +44,9 @@ def reproduce(
         raise OutputError(f"report folder '{out}' exists and is not a directory")
     if out.exists() and any(out.iterdir()) and not overwrite:
         raise OutputError(f"report folder '{out}' is not empty; choose another --out or pass --overwrite")
+    if os.path.lexists(out) and (out.is_symlink() or any(out.iterdir())):
+        # --overwrite writes into a report folder of chuteflow's own, nothing else
+        check_target(out, overwrite=True, what="report folder", directory=True)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:

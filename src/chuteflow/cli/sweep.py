@@ -90,6 +90,7 @@ def sweep_plot(
     sel: Optional[List[str]] = typer.Option(None, "--sel", help="fix another varied key: KEY=VALUE (nearest value; repeatable)"),
     title: Optional[str] = typer.Option(None, "--title", help="figure title"),
     dpi: int = typer.Option(150, "--dpi", help="resolution of PNG output", min=10, max=2400),
+    overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing figure file"),
 ):
     """Draw a sweep store as a regime diagram (categories) or a curve / colour map (numbers).
 
@@ -110,7 +111,7 @@ def sweep_plot(
     try:
         from chuteflow.plotting.save import FIGURE_FORMATS, check_writable
 
-        check_writable(out, FIGURE_FORMATS)
+        check_writable(out, FIGURE_FORMATS, overwrite=overwrite)
     except ImportError:  # pragma: no cover
         pass
     plot_sweep(store, out, measure=measure, x=x, y=y, sel=picks, title=title, dpi=dpi)

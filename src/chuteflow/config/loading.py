@@ -73,6 +73,9 @@ def read_toml(path: str | Path) -> dict:
         raise ConfigError(f"configuration file '{p}' does not exist") from None
     except OSError as exc:
         raise ConfigError(f"configuration file '{p}' cannot be read: {exc.strerror}") from None
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"configuration file '{p}' is not UTF-8 text (byte {exc.start}); "
+                          f"TOML files must be UTF-8") from None
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
@@ -108,7 +111,10 @@ def apply_overrides(data: Mapping[str, Any], overrides: Iterable[str] | Mapping[
         if name not in SECTIONS[section].model_fields:
             allowed = ", ".join(SECTIONS[section].model_fields)
             raise ConfigError(f"unknown key '{key}'; allowed keys in [{section}]: {allowed}")
-        out.setdefault(section, {})[name] = value
+        table = out.setdefault(section, {})
+        if not isinstance(table, dict):
+            raise ConfigError(f"'{section}' is set to {table!r}, not a [{section}] table, so '{key}' cannot be set")
+        table[name] = value
     return out
 
 

@@ -19,7 +19,10 @@ from chuteflow.boundaries import BoundaryKind, X_ONLY_KINDS, Y_BOTTOM_KINDS, Y_T
 
 
 def _p(default, doc: str, units: str = "1", **bounds):
-    """A declared parameter: default, one-line doc, units and bounds."""
+    """A declared parameter: default, one-line doc, units and bounds. Numbers and booleans are
+    strict: ``"0.1"`` or ``true`` is not a number, ``1`` not a boolean (an int is a float)."""
+    if isinstance(default, (bool, int, float, list)) and not isinstance(default, Enum):
+        bounds.setdefault("strict", True)
     return Field(default, description=doc, json_schema_extra={"units": units}, **bounds)
 
 

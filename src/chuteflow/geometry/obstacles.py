@@ -44,10 +44,7 @@ def obstacle_mask(config) -> np.ndarray:
     path = Path(o.mask_file)
     if not o.mask_file:
         raise ConfigError("obstacle.mask_file is empty: kind = 'mask' needs the path of a .npy boolean array")
-    try:
-        mask = np.load(path, allow_pickle=False)
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"obstacle.mask_file = '{o.mask_file}': cannot be read as a .npy array ({exc.__class__.__name__})") from None
-    if mask.shape != (ny, nx):
-        raise ConfigError(f"obstacle.mask_file = '{o.mask_file}': shape {mask.shape} does not match the grid (ny, nx) = ({ny}, {nx})")
-    return np.asarray(mask).astype(bool)
+    from chuteflow.geometry.files import as_mask, load_npy
+
+    mask = load_npy(path, key="obstacle.mask_file", shape=(ny, nx))
+    return as_mask(mask, key="obstacle.mask_file", path=o.mask_file)

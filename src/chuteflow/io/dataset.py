@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
@@ -345,7 +346,9 @@ def _define_netcdf(nc, ds: xr.Dataset, shape: tuple[int, int]) -> None:
     for name in ds.variables:
         var = ds.variables[name]
         chunks = (1, ny, nx) if var.dims and var.dims[0] == "time" and var.ndim == 3 else None
-        v = nc.createVariable(name, var.dtype, var.dims, zlib=var.ndim == 3, complevel=1, chunksizes=chunks)
+        # fletcher32: HDF5 checksums every chunk, so a damaged one is an error, not silent garbage
+        v = nc.createVariable(name, var.dtype, var.dims, zlib=var.ndim == 3, complevel=1, chunksizes=chunks,
+                              fletcher32=var.ndim == 3)
         for ak, av in var.attrs.items():
             v.setncattr(ak, av)
         if "time" not in var.dims:
@@ -410,6 +413,35 @@ def _open_zarr(p: Path) -> xr.Dataset:
         else:
             ds[k] = var
     return ds
+
+
+@contextmanager
+def reading(path):
+    """Turn a failure to read or decode a run's data (a damaged or truncated chunk, a file cut
+    short) into one line: ``open_run`` reads lazily, so the data are only read here."""
+    from chuteflow.errors import ChuteflowError
+
+    try:
+        yield
+    except ChuteflowError:
+        raise
+    except (OSError, RuntimeError, ValueError, EOFError, TypeError) as exc:
+        if not _is_read_error(exc):
+            raise
+        raise OutputError(f"run '{path}' cannot be read: {exc.__class__.__name__}: {' '.join(str(exc).split())[:200]} "
+                          f"(a damaged or truncated file)") from None
+
+
+def _is_read_error(exc: BaseException) -> bool:
+    """Whether ``exc`` was raised by reading or decoding stored data (zarr, numcodecs, the
+    netCDF/HDF5 libraries), not by chuteflow's own computing."""
+    tb = exc.__traceback__
+    while tb is not None:
+        mod = tb.tb_frame.f_globals.get("__name__", "")
+        if mod.split(".")[0] in ("zarr", "numcodecs", "netCDF4", "h5py", "h5netcdf", "zstandard", "blosc"):
+            return True
+        tb = tb.tb_next
+    return isinstance(exc, (OSError, EOFError))
 
 
 @dataclass

@@ -7,6 +7,7 @@ import tempfile
 from pathlib import Path
 
 from chuteflow.errors import OutputError
+from chuteflow.io.safety import check_target
 
 FIGURE_FORMATS = {".png": "png", ".pdf": "pdf", ".svg": "svg"}
 
@@ -18,16 +19,9 @@ def check_writable(path: str | Path, formats: dict, *, what: str = "figure", ove
     if p.suffix.lower() not in formats:
         raise OutputError(f"{what} '{p}': unsupported file type '{p.suffix or '(none)'}'; "
                           f"use one of {', '.join(formats)}")
-    if p.is_dir():
+    if p.is_dir() and not p.is_symlink():
         raise OutputError(f"{what} '{p}' is a directory")
-    if p.exists() and not overwrite:
-        raise OutputError(f"{what} '{p}' already exists; choose another path or pass --overwrite")
-    parent = p.parent if str(p.parent) else Path(".")
-    if not parent.is_dir():
-        raise OutputError(f"{what} '{p}' cannot be written: directory '{parent}' does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise OutputError(f"{what} '{p}' cannot be written: no write permission in '{parent}'")
-    return p
+    return check_target(p, overwrite=overwrite, what=what, directory=False)
 
 
 def atomic_target(p: Path) -> str:
@@ -56,6 +50,7 @@ def save_figure(fig, path: str | Path, *, dpi: float = 150, overwrite: bool = Tr
     """
     p = check_writable(path, FIGURE_FORMATS, overwrite=overwrite)
     tmp = atomic_target(p)
+    check_writable(p, FIGURE_FORMATS, overwrite=overwrite)  # again, just before the rename
     try:
         fig.savefig(tmp, format=FIGURE_FORMATS[p.suffix.lower()], dpi=dpi, **savefig_kw)
         commit(tmp, p)

@@ -14,6 +14,9 @@ from chuteflow.reproduction.base import CaseResult
 
 
 def _atomic_write(path: Path, text: str) -> None:
+    from chuteflow.io.safety import check_target
+
+    check_target(path, overwrite=True, what="report file", directory=False)
     fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
     try:
         with os.fdopen(fd, "w", encoding="utf-8") as f:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import logging
+import os
 import shutil
+import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -11,7 +13,8 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
-from chuteflow.errors import ChuteflowError, ConfigError
+from chuteflow.errors import ChuteflowError, ConfigError, OutputError
+from chuteflow.io.safety import WriteLock, remove_target
 from chuteflow.sweeps.executors import make_executor
 from chuteflow.sweeps.measures import resolve_measures
 from chuteflow.sweeps.progress import SweepProgress
@@ -70,13 +73,28 @@ def sweep(config=None, vary: Mapping[str, Any] | Iterable[str] | None = None, *,
         out = tmp / "sweep.zarr"
     out = Path(out)
     try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create the folder of the sweep store '{out}': {exc.strerror}") from None
+    lock = WriteLock(out, what="sweep store")
+    created = False
+    try:
+        lock.__enter__()  # a second driver of this store is refused before it touches it
+        existed = os.path.lexists(out)
         store = SweepStore.open_or_create(out, spec, ms, unavailable, fields, overwrite=overwrite, resume=resume)
+        created = not existed or overwrite
         status = store.status()
         todo = [p for p in spec.points()
                 if status[p.index] == "missing" or (retry_failed and status[p.index] == "failed")]
         skipped = spec.size - len(todo)
+        written = 0
         if todo:
-            ex = make_executor(executor, workers=workers, scheduler=scheduler, client=client, max_attempts=max_attempts)
+            try:  # a sweep that cannot start (no scheduler, ...) leaves no store behind
+                ex = make_executor(executor, workers=workers, scheduler=scheduler, client=client, max_attempts=max_attempts)
+            except BaseException:
+                if created:
+                    remove_target(out, what="sweep store")
+                raise
             # several points side by side: one compute thread each (results do not depend on it)
             nthreads = threads if threads is not None else ex.point_threads
             tasks = [PointTask(p.index, spec.point_config(p).to_dict(), ms, fields, p.label(), nthreads)
@@ -88,10 +106,15 @@ def sweep(config=None, vary: Mapping[str, Any] | Iterable[str] | None = None, *,
                 with bar:
                     for res in ex.run(tasks):
                         store.write(res)
+                        written += 1
                         failed += res.status != "done"
                         bar.update(res, running=ex.running, retried=ex.retried)
                         if on_result is not None:
                             on_result(res)
+            except BaseException:
+                if created and written == 0 and not isinstance(sys.exc_info()[1], KeyboardInterrupt):
+                    remove_target(out, what="sweep store")  # failed before its first point
+                raise
             finally:
                 ex.close()
             if failed:
@@ -101,6 +124,7 @@ def sweep(config=None, vary: Mapping[str, Any] | Iterable[str] | None = None, *,
             return out
         return open_sweep(out)
     finally:
+        lock.__exit__()
         if tmp is not None:
             shutil.rmtree(tmp, ignore_errors=True)
 

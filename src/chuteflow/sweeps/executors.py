@@ -178,6 +178,9 @@ class DaskExecutor(Executor):
                 client = distributed.Client(address, timeout="20s")
             except (OSError, TimeoutError) as exc:
                 raise ChuteflowError(f"cannot connect to the Dask scheduler at '{address}': {exc}") from None
+            except (ValueError, TypeError) as exc:  # not an address at all ("notaurl")
+                raise ChuteflowError(f"--scheduler '{address}' is not a Dask scheduler address "
+                                     f"(tcp://host:8786): {' '.join(str(exc).split())}") from None
         self.client = client
         self.retries = retries
         info = client.scheduler_info()

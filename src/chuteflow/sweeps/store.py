@@ -24,13 +24,14 @@ finished point readable; a point whose status is not "done" is run again on rest
 from __future__ import annotations
 
 import json
-import shutil
+import os
 from pathlib import Path
 from typing import Sequence
 
 import numpy as np
 
 from chuteflow.errors import ChuteflowError, OutputError
+from chuteflow.io.safety import check_target, remove_target
 
 LAYOUT = 1
 MARK = "chuteflow_sweep"
@@ -74,9 +75,10 @@ class SweepStore:
 
         path = Path(path)
         ident = json.loads(json.dumps(identity(spec, measures, fields), sort_keys=True))
-        if path.exists():
+        if os.path.lexists(path):
             if overwrite:
-                _remove(path)
+                check_target(path, overwrite=True, what="sweep store", directory=True)
+                remove_target(path, what="sweep store")
             elif not is_sweep_store(path):
                 raise OutputError(f"'{path}' exists and is not a sweep store; choose another --out or pass --overwrite")
             else:
@@ -172,16 +174,6 @@ def identity(spec, measures, fields) -> dict:
     base["run"] = {k: v for k, v in base["run"].items() if k not in _NO_EFFECT}
     return {"layout": LAYOUT, "base_config": base, **spec.describe(),
             "measures": [m.describe() for m in measures], "fields": list(fields)}
-
-
-def _remove(path: Path) -> None:
-    try:
-        if path.is_dir() and not path.is_symlink():
-            shutil.rmtree(path)
-        else:
-            path.unlink()
-    except OSError as exc:
-        raise OutputError(f"cannot remove '{path}' to overwrite it: {exc.strerror}") from None
 
 
 def open_sweep(path, *, load: bool = True):
