@@ -332,7 +332,20 @@ def test_dask_cluster_with_a_worker_killed_mid_sweep(tmp_path):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             ds = sweep(cfg, vary, measures=MEASURES, out=tmp_path / "dask.zarr", client=client, on_result=kill_one)
+
+        def removals(dask_scheduler):
+            return [dict(e) for _, e in dask_scheduler.get_events("all") if e.get("action") == "remove-worker"]
+
+        events = client.run_on_scheduler(removals)
     assert killed, "no worker was busy to be killed"
+    # the scheduler saw the worker die while it was running points, and those points ran again
+    gone = [e for e in events if e.get("worker") == killed[0]]
+    assert gone, events
+    lost = [k for e in gone for k in e.get("processing-tasks", []) if str(k).startswith("chuteflow-point-")]
+    assert lost, gone
+    rerun = {tuple(int(i) for i in str(k).split("-")[3:]) for k in lost}
+    st = np.asarray(ds["status"].values, dtype=object)
+    assert all(st[idx] == "done" for idx in rerun), (rerun, st)
     assert summary(ds) == {"done": 10, "failed": 0, "missing": 0}
     ref = sweep(cfg, vary, measures=MEASURES, out=tmp_path / "ref.zarr", executor="serial")
     same(ds, ref)

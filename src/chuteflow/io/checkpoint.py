@@ -84,6 +84,8 @@ def save_checkpoint(state: State, config: Config, path: str | Path) -> Path:
                 with open(link, "rb") as g:
                     os.fsync(g.fileno())
             os.replace(link, prev)  # <name> and <name>.prev: both the last checkpoint
+            if os.path.lexists(link):  # rename(2) does nothing when both names are one file already
+                os.unlink(link)
         os.replace(tmp, p)
         fsync_dir(p.parent)
     except OSError as exc:

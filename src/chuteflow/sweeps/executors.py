@@ -71,6 +71,21 @@ def _init_worker():
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent(os.getppid())
+
+
+def _exit_with_parent(parent: int, period: float = 0.5) -> None:
+    """Leave when the driver dies (even by SIGKILL, which runs no clean-up): a watcher thread
+    sees this process re-parented and ends it, so no orphan goes on computing lost points."""
+    import threading
+    import time
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(period)
+        os._exit(3)
+
+    threading.Thread(target=watch, name="chuteflow-parent-watch", daemon=True).start()
 
 
 class LocalExecutor(Executor):
