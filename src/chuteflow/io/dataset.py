@@ -324,7 +324,8 @@ class DatasetWriter:
             self._nc = True
             self._n += 1
         except (OSError, RuntimeError) as exc:
-            raise OutputError(f"output '{p}' cannot be written ({getattr(exc, 'strerror', None) or exc}); "
+            why = getattr(exc, "strerror", None) or f"{exc}{_write_hint(p, tmp)}"
+            raise OutputError(f"output '{p}' cannot be written ({why}); "
                               f"the {self._n} snapshot(s) written before are kept") from None
         finally:
             if os.path.exists(tmp):
@@ -333,6 +334,23 @@ class DatasetWriter:
     def close(self, sim) -> None:
         self._nc = None
         self._unlock()
+
+
+def _write_hint(p: Path, tmp: Path) -> str:
+    """The likely cause of a write the HDF5 library reports only as "HDF error"."""
+    import resource
+
+    soft, _ = resource.getrlimit(resource.RLIMIT_FSIZE)
+    size = max((f.stat().st_size for f in (p, tmp) if f.exists()), default=0)
+    if soft != resource.RLIM_INFINITY and size + (1 << 20) >= soft:
+        return f": the file-size limit (ulimit -f) is {soft} bytes"
+    try:
+        st = os.statvfs(p.parent)
+    except OSError:
+        return ""
+    if st.f_bavail * st.f_frsize < max(size, 1 << 20):
+        return ": No space left on device"
+    return ""
 
 
 def _define_netcdf(nc, ds: xr.Dataset, shape: tuple[int, int]) -> None:
@@ -438,7 +456,8 @@ def _is_read_error(exc: BaseException) -> bool:
     tb = exc.__traceback__
     while tb is not None:
         mod = tb.tb_frame.f_globals.get("__name__", "")
-        if mod.split(".")[0] in ("zarr", "numcodecs", "netCDF4", "h5py", "h5netcdf", "zstandard", "blosc"):
+        if mod.split(".")[0] in ("zarr", "numcodecs", "netCDF4", "h5py", "h5netcdf", "zstandard", "blosc") \
+                or mod.startswith("xarray.backends"):
             return True
         tb = tb.tb_next
     return isinstance(exc, (OSError, EOFError))
