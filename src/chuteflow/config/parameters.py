@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from enum import Enum
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, StrictInt, model_validator
 
 from chuteflow.boundaries import BoundaryKind, X_ONLY_KINDS, Y_BOTTOM_KINDS, Y_TOP_KINDS
 
@@ -182,7 +182,7 @@ class RunConfig(_Section):
     steps: int = _p(100, "number of steps to run", "steps", ge=0, le=10**9)
     seed: int = _p(0, "seed of the counter-based random source (noise, ties, random initial fields)", "", ge=0, le=2**63 - 1)
     output_every: int = _p(0, "write a snapshot every this many steps (0: only the first and the last)", "steps", ge=0, le=10**9)
-    output_steps: list[int] = _p([], "extra steps at which a snapshot is written", "steps")
+    output_steps: list[StrictInt] = _p([], "extra steps at which a snapshot is written", "steps")
     format: OutputFormat = _p(OutputFormat.netcdf, "output format when the path has no .nc/.zarr ending", "")
     velocity: bool = _p(False, "also write the velocity memory (vx, vy) with each snapshot", "")
     flux: bool = _p(False, "also write the mass flux of the last step (flux_x, flux_y) with each snapshot", "")
