@@ -64,14 +64,14 @@ class SerialExecutor(Executor):
             self.running = 0
 
 
-def _init_worker():
+def _init_worker(driver: int | None = None):
     # one compute thread per worker process when several run side by side
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     # Ctrl-C is the driver's to handle: it stops the workers (no traceback from each of them)
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
-    _exit_with_parent(os.getppid())
+    _exit_with_parent(driver if driver is not None else os.getppid())
 
 
 def _exit_with_parent(parent: int, period: float = 0.5) -> None:
@@ -112,7 +112,8 @@ class LocalExecutor(Executor):
 
     def _new_pool(self, n: int) -> ProcessPoolExecutor:
         ctx = multiprocessing.get_context("spawn")
-        return ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker)
+        # the driver's pid, not the worker's parent when it starts: the driver may die first
+        return ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),))
 
     def run(self, tasks):
         tasks = list(tasks)
