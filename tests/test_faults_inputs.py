@@ -5,6 +5,8 @@ than the memory, a scheduler that is not an address (and then no sweep store is 
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 import pytest
 
@@ -42,6 +44,10 @@ def _arrays(d):
         p = d / (name.replace(" ", "_") + ".npy")
         np.save(p, a)
         paths[name] = p
+    os.mkfifo(d / "fifo.npy")  # reading it would block for ever
+    paths["fifo"] = d / "fifo.npy"
+    (d / "folder.npy").mkdir()
+    paths["folder"] = d / "folder.npy"
     z = d / "arch.npz"
     np.savez(z, a=np.zeros((8, 8)))
     paths["npz archive"] = z

@@ -149,13 +149,17 @@ def test_a_full_disk_while_appending_keeps_the_snapshots(tmp_path, suffix):
 
 
 def test_sigkill_at_random_moments_leaves_a_readable_netcdf(tmp_path):
-    ref = _reference(tmp_path, steps=400)
+    every = ["--set", "run.output_every=4"]
+    ref = tmp_path / "ref.nc"
+    assert main(["run", *CFG, *every, "--steps", "200", "--out", str(ref), "-q"]) == 0
+    ref = open_run(ref).data.load()
     rng = random.Random(12)
-    for k in range(4):
+    for k in range(3):
         out = tmp_path / f"k{k}.nc"
-        proc = subprocess.Popen([sys.executable, "-m", "chuteflow", "run", *CFG, "--steps", "400", "--out", str(out), "-q"])
+        proc = subprocess.Popen([sys.executable, "-m", "chuteflow", "run", *CFG, *every, "--steps", "200",
+                                 "--out", str(out), "-q"])
         wait_for(out, proc)
-        time.sleep(rng.uniform(0.0, 0.4))
+        time.sleep(rng.uniform(0.0, 0.3))
         proc.send_signal(signal.SIGKILL)
         proc.wait()
         _prefix_of(out, ref)

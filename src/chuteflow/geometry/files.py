@@ -14,6 +14,8 @@ def load_npy(path: str | Path, *, key: str, shape: tuple[int, int]) -> np.ndarra
     """A 2-D numeric array of ``shape`` from a ``.npy`` file (no pickles, no archives, no
     structured, text or complex dtypes), or a one-line :class:`ConfigError` naming ``key``."""
     where = f"{key} = '{path}'"
+    if Path(path).exists() and not Path(path).is_file():  # a FIFO or a device would block or never end
+        raise ConfigError(f"{where}: is not a regular file")
     try:
         a = np.load(Path(path), allow_pickle=False)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, UnicodeError) as exc:
