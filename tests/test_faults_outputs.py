@@ -193,6 +193,8 @@ def test_damaged_files_give_one_line_in_analyze_and_plot(tmp_path, capsys, suffi
         assert rc in (0, 2), err  # never an internal error
         if rc == 2:
             one_line_error(rc, err)
+        if argv[0] == "analyze":  # it reads every field: the damage is found (chunk checksums)
+            one_line_error(rc, err, "cannot be read")
     truncated = tmp_path / f"t{suffix}"
     if suffix == ".nc":
         truncated.write_bytes(out.read_bytes()[:4000])

@@ -284,7 +284,7 @@ class DatasetWriter:
                 ds.attrs.update(getattr(self, "_zarr_attrs", {}))
             try:
                 if first:
-                    ds.to_zarr(self.path, mode="w-", consolidated=False)
+                    ds.to_zarr(self.path, mode="w-", consolidated=False, encoding=_zarr_encoding(ds))
                 else:
                     ds.to_zarr(self.path, append_dim="time", consolidated=False)
             except OSError as exc:
@@ -396,6 +396,16 @@ def fsync_dir(folder: str | Path) -> None:
         pass
     finally:
         os.close(fd)
+
+
+def _zarr_encoding(ds: xr.Dataset) -> dict:
+    """zstd with its frame checksum on every variable: a damaged chunk is a read error, not
+    silently wrong numbers (zstd alone decodes many damaged frames without complaint)."""
+    try:
+        from zarr.codecs import ZstdCodec
+    except ImportError:  # pragma: no cover - zarr 2
+        return {}
+    return {name: {"compressors": [ZstdCodec(level=0, checksum=True)]} for name in ds.variables}
 
 
 def zarr_dims(array) -> tuple:
