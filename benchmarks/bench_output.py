@@ -78,8 +78,10 @@ def main(argv=None) -> int:
         print(f"{a.snapshots} snapshots (height, depth{', vx, vy' if a.velocity else ''}), one step apart; "
               f"best of {a.reps}; ms per snapshot with the steps' own time subtracted")
         for n in a.sizes:
+            # a rough random surface with noise: fields that compress like a real run's
             cfg = load_config("periodic", overrides={"grid.nx": n, "grid.ny": n, "run.threads": 1,
-                                                     "rules.delta": 0.3, "run.velocity": a.velocity})
+                                                     "initial.kind": "fourier", "rules.delta": 0.3,
+                                                     "run.velocity": a.velocity})
             timed(cfg, None, 2, folder, "warm")  # compile / load the kernel
             steps = min(timed(cfg, None, a.snapshots, folder, "none")[0] for _ in range(a.reps))
             rows = {}
