@@ -5,7 +5,6 @@ from __future__ import annotations
 import logging
 import os
 import shutil
-import sys
 import tempfile
 import warnings
 from pathlib import Path
@@ -111,8 +110,8 @@ def sweep(config=None, vary: Mapping[str, Any] | Iterable[str] | None = None, *,
                         bar.update(res, running=ex.running, retried=ex.retried)
                         if on_result is not None:
                             on_result(res)
-            except BaseException:
-                if created and written == 0 and not isinstance(sys.exc_info()[1], KeyboardInterrupt):
+            except BaseException as exc:
+                if created and written == 0 and not isinstance(exc, KeyboardInterrupt):
                     remove_target(out, what="sweep store")  # failed before its first point
                 raise
             finally:
