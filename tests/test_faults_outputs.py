@@ -20,7 +20,6 @@ import pytest
 from _faults import FSIZE, HOOK, cli, listing, one_line_error, wait_for
 from chuteflow import open_run
 from chuteflow.cli.main import main
-from chuteflow.io.safety import lock_path
 
 CFG = ["periodic", "--set", "grid.nx=32", "--set", "grid.ny=32", "--set", "rules.delta=0.3",
        "--set", "run.output_every=1", "--set", "run.threads=1", "--set", "run.velocity=true"]
@@ -205,5 +204,5 @@ def test_damaged_files_give_one_line_in_analyze_and_plot(tmp_path, capsys, suffi
 def test_no_lock_file_is_left_behind(tmp_path):
     out = tmp_path / "o.nc"
     assert main(["run", *CFG, "--steps", "2", "--checkpoint-every", "1", "--out", str(out), "-q"]) == 0
-    assert not lock_path(out).exists() and not list(tmp_path.glob(".*.lock"))
+    assert not list(tmp_path.glob(".*.lock"))
     assert os.listdir(tmp_path) and all(not n.endswith(".tmp") for n in os.listdir(tmp_path))
