@@ -11,7 +11,7 @@ from chuteflow.errors import ConfigError, StateError
 from chuteflow.geometry import initial_depth, obstacle_mask, tilted_base
 from chuteflow.kernels import StepParams
 from chuteflow.kernels.reference import reference_step
-from chuteflow.state import State
+from chuteflow.state import State, check_state
 
 KERNELS = ("compiled", "reference")
 
@@ -37,6 +37,7 @@ def build_state(config: Config, *, depth=None, base=None, solid=None) -> State:
     initial depth, its base (the plane tilted by ``rules.base_slope``, which ``rules.phi`` sets)
     and its obstacle mask (True = solid), for geometry made in Python.
     """
+    check_memory(config)
     ny, nx = config.grid.ny, config.grid.nx
     shape = (ny, nx)
     solid = obstacle_mask(config) if solid is None else _array(solid, "solid", shape, bool)
@@ -59,14 +60,60 @@ def _load_depth(config: Config, solid) -> np.ndarray:
     f = config.initial.file
     if not f:
         raise ConfigError("initial.file is empty: kind = 'file' needs the path of a .npy array of depth")
-    try:
-        depth = np.load(Path(f), allow_pickle=False).astype(np.float64)
-    except (OSError, ValueError) as exc:
-        raise ConfigError(f"initial.file = '{f}': cannot be read as a .npy array ({exc.__class__.__name__})") from None
-    shape = (config.grid.ny, config.grid.nx)
-    if depth.shape != shape:
-        raise ConfigError(f"initial.file = '{f}': shape {depth.shape} does not match the grid (ny, nx) = {shape}")
+    from chuteflow.geometry.files import load_npy
+
+    depth = load_npy(f, key="initial.file", shape=(config.grid.ny, config.grid.nx)).astype(np.float64)
     return np.where(solid, 0.0, depth)
+
+
+def memory_needed(config: Config) -> int:
+    """Bytes a run of ``config`` holds at its peak, estimated per cell: the state (int64 height
+    and base, float64 vx and vy, bool solid: 33 B), the kernel's deposit buffer (8 B), the
+    float fields the state is built from (48 B), and a snapshot being written, twice (its
+    fields as float64, plus velocity and flux fields when written)."""
+    run = config.run
+    snapshot = 16 + (16 if run.velocity else 0) + (40 if run.flux else 0)
+    per_cell = 33 + 8 + 48 + 2 * snapshot
+    return config.grid.ny * config.grid.nx * per_cell
+
+
+def memory_available() -> int | None:
+    """Bytes this process can still get: the least of MemAvailable, the cgroup's limit and the
+    address-space limit (None where none is known)."""
+    import resource
+
+    found = []
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                found.append(int(line.split()[1]) * 1024)
+    except (OSError, ValueError, IndexError):
+        pass
+    try:
+        limit = Path("/sys/fs/cgroup/memory.max").read_text().strip()
+        if limit != "max":
+            used = int(Path("/sys/fs/cgroup/memory.current").read_text())
+            found.append(int(limit) - used)
+    except (OSError, ValueError):
+        pass
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft != resource.RLIM_INFINITY:
+        try:
+            vm = next(int(line.split()[1]) * 1024 for line in Path("/proc/self/status").read_text().splitlines()
+                      if line.startswith("VmSize:"))
+        except (OSError, StopIteration, ValueError):
+            vm = 0
+        found.append(soft - vm)
+    return max(0, min(found)) if found else None
+
+
+def check_memory(config: Config) -> None:
+    """Refuse up front a grid whose run needs more memory than the machine has."""
+    need, have = memory_needed(config), memory_available()
+    if have is not None and need > have:
+        gib = 2.0**30
+        raise ConfigError(f"grid {config.grid.ny}x{config.grid.nx} needs about {need / gib:.2f} GiB of memory, "
+                          f"this machine has {have / gib:.2f} GiB available; choose a smaller grid")
 
 
 class Model:
@@ -100,6 +147,9 @@ class Model:
         self.state = state if state is not None else build_state(self.config, depth=depth, base=base, solid=solid)
         if self.state.shape != (self.config.grid.ny, self.config.grid.nx):
             raise StateError(f"state shape {self.state.shape} does not match the grid (ny, nx) = ({self.config.grid.ny}, {self.config.grid.nx})")
+        if state is not None:
+            check_memory(self.config)
+            check_state(state, None, self.state.shape)
         self._packed = self.params.packed()
         # a given state (a checkpoint) already holds the edits of the events up to its step
         self._apply_due_events(edit_state=fresh)

@@ -17,7 +17,7 @@ import numpy as np
 
 from chuteflow.boundaries import BoundaryKind, CODES
 from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
-from chuteflow.kernels.params import StepParams
+from chuteflow.kernels.params import StepParams, check_kernel_arrays
 
 _MASK = (1 << 64) - 1
 _KIND = {code: kind for kind, code in CODES.items()}
@@ -249,6 +249,7 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
     applied at the end. ``rules.update = sequential``: the inlet ghost row, then the cells in
     scan order (row by row, x fastest), each reading the heights as the cells before it left
     them and applying its transfer at once."""
+    check_kernel_arrays(Z, B, solid, vx, vy, inflow_memory)
     sequential = p.sequential
     if sequential or p.inflow_held:
         Z = np.array(Z, dtype=np.int64, copy=True)  # updated in place as the scan goes

@@ -64,13 +64,28 @@ class SerialExecutor(Executor):
             self.running = 0
 
 
-def _init_worker():
+def _init_worker(driver: int | None = None):
     # one compute thread per worker process when several run side by side
     os.environ.setdefault("NUMBA_NUM_THREADS", "1")
     # Ctrl-C is the driver's to handle: it stops the workers (no traceback from each of them)
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    _exit_with_parent(driver if driver is not None else os.getppid())
+
+
+def _exit_with_parent(parent: int, period: float = 0.5) -> None:
+    """Leave when the driver dies (even by SIGKILL, which runs no clean-up): a watcher thread
+    sees this process re-parented and ends it, so no orphan goes on computing lost points."""
+    import threading
+    import time
+
+    def watch():
+        while os.getppid() == parent:
+            time.sleep(period)
+        os._exit(3)
+
+    threading.Thread(target=watch, name="chuteflow-parent-watch", daemon=True).start()
 
 
 class LocalExecutor(Executor):
@@ -97,7 +112,8 @@ class LocalExecutor(Executor):
 
     def _new_pool(self, n: int) -> ProcessPoolExecutor:
         ctx = multiprocessing.get_context("spawn")
-        return ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker)
+        # the driver's pid, not the worker's parent when it starts: the driver may die first
+        return ProcessPoolExecutor(max_workers=n, mp_context=ctx, initializer=_init_worker, initargs=(os.getpid(),))
 
     def run(self, tasks):
         tasks = list(tasks)
@@ -178,6 +194,9 @@ class DaskExecutor(Executor):
                 client = distributed.Client(address, timeout="20s")
             except (OSError, TimeoutError) as exc:
                 raise ChuteflowError(f"cannot connect to the Dask scheduler at '{address}': {exc}") from None
+            except (ValueError, TypeError) as exc:  # not an address at all ("notaurl")
+                raise ChuteflowError(f"--scheduler '{address}' is not a Dask scheduler address "
+                                     f"(tcp://host:8786): {' '.join(str(exc).split())}") from None
         self.client = client
         self.retries = retries
         info = client.scheduler_info()
