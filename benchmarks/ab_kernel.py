@@ -10,7 +10,10 @@ repetitions each, gives a ratio that holds. It also checks that both give the sa
 
 The other revision's ``kernels/compiled.py`` is copied into a temporary folder and imported as a
 module of its own (it imports the rest of ``chuteflow`` from the working tree, so the two must
-share the parameter packing and the boundary constants).
+share the parameter packing and the boundary constants). Since the kernel's split (issue 14) the
+file holds the CPU schedule only and imports the rules of one cell (``kernels/physics.py``) from
+the working tree: against a revision before the split the comparison covers the whole kernel,
+against a later one the schedule only.
 """
 
 from __future__ import annotations

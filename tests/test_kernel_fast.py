@@ -254,7 +254,7 @@ def test_the_full_rule_of_a_cell_does_no_reference_counting():
     fp, ip = m.params.packed()
     one_cell(s.height, s.base, s.solid, s.vx, s.vy, fp, ip)
     ir = next(iter(one_cell.inspect_llvm().values()))
-    bodies = re.findall(r"define [^\n]*compiled5_cell[^\n]*\{(.*?)\n\}", ir, flags=re.S)
+    bodies = re.findall(r"define [^\n]*physics5_cell[^\n]*\{(.*?)\n\}", ir, flags=re.S)
     assert bodies, "the compiled _cell was not found in the IR"
     assert all("NRT_incref" not in b and "NRT_decref" not in b for b in bodies)
 

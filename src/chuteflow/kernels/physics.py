@@ -1,0 +1,398 @@
+"""The rules of one cell as plain ``njit`` functions: the counter-based random source, the
+signed drop of Eq. (1), the hop of Eqs. (2)-(3), the edge mapping and the landing rule, the inlet
+and outlet ghosts, how a solid neighbour is seen, wall friction, and the full rule of one cell
+(:func:`_cell`, Eqs. 1-4 with every reading). The maths is stated in ``docs/model.md``.
+
+These functions take scalars and arrays and allocate nothing, so that a CPU and a GPU compiler
+can both take them; the CPU schedule that calls them (bands, rings, merges, the vector row
+loops) is :mod:`chuteflow.kernels.compiled`. Moved out of it unchanged (issue 14): results are
+bit-identical.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from chuteflow.boundaries import (
+    FREE_OUTFLOW, INFLOW_DEPTH, INFLOW_GRADIENT, INFLOW_HEIGHT, NO_FLUX, NO_SLIP, OUTFLOW_GRADIENT,
+    PERIODIC, STRESS_FREE, WALL_FRICTION,
+)
+from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
+from chuteflow.kernels.intrinsics import _OPTS, _as_f64
+from chuteflow.kernels.params import (
+    F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT, I_MEMORY_RAW,
+    I_NO_FLUX_TRANSVERSE, I_NO_SLIP_RULE, I_OUTFLOW_CONTINUE, I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE,
+    I_ROUNDING, I_SEED, I_SOLID_LANDING, I_SOLID_NEIGHBOUR, I_STALL_RESET, I_STOP_TOTAL, I_TOP,
+    LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_CONTINUE, SOLID_SEEN_OWN, STRESS_FREE_FACE,
+)
+
+_M1 = np.uint64(0xBF58476D1CE4E5B9)
+_M2 = np.uint64(0x94D049BB133111EB)
+_K0 = np.uint64(0x9E3779B97F4A7C15)
+_S30 = np.uint64(30)
+_S27 = np.uint64(27)
+_S31 = np.uint64(31)
+_EIGHT = np.uint64(8)
+_ONE = np.uint64(1)
+_U2 = np.uint64(2)
+_S32 = np.uint64(32)
+_LO32 = np.uint64(0xFFFFFFFF)
+_S20 = np.uint64(20)
+_EXP2 = np.uint64(0x4000000000000000)  # the bits of 2.0
+TWO_M32 = 2.0 ** -32
+HOP_CAP = 1.0e12
+
+#: random streams; STREAM_NOISE gives both noise components, STREAM_TOTAL the axis of a
+#: total-slope hop on a tie (rules.stop_rule = total)
+STREAM_TIE_X, STREAM_TIE_Y, STREAM_NOISE, STREAM_TOTAL, STREAM_DEFLECT = 0, 1, 2, 3, 4
+
+
+@njit(**_OPTS)
+def _mix(z):
+    z = (z ^ (z >> _S30)) * _M1
+    z = (z ^ (z >> _S27)) * _M2
+    return z ^ (z >> _S31)
+
+
+@njit(**_OPTS)
+def rand_u64(seed, step, idx, stream):
+    """Counter-based random word keyed on (seed, step, cell, stream)."""
+    h = _mix(np.uint64(seed) ^ _K0)
+    h = _mix(h ^ np.uint64(step))
+    return _mix(h ^ (np.uint64(idx) * _EIGHT + np.uint64(stream)))
+
+
+@njit(**_OPTS)
+def _step_key(seed, step):
+    """The part of :func:`rand_u64` that depends only on (seed, step)."""
+    h = _mix(np.uint64(seed) ^ _K0)
+    return _mix(h ^ np.uint64(step))
+
+
+@njit(**_OPTS)
+def _noise_signed(h):
+    """``2u - 1`` for both uniforms of :func:`_noise_pair`, without an int-to-float conversion:
+    a 32-bit half ``x`` put in the top of the mantissa of 2.0 is exactly ``2 + x * 2**-31``, and
+    subtracting 3 is exact, so this equals ``2 * (x * 2**-32) - 1`` bit for bit."""
+    return (_as_f64(_EXP2 | ((h >> _S32) << _S20)) - 3.0,
+            _as_f64(_EXP2 | ((h & _LO32) << _S20)) - 3.0)
+
+
+@njit(**_OPTS)
+def _noise_pair(h):
+    """Both noise uniforms from one word: the high and the low 32 bits, each times 2**-32."""
+    return float(np.int64(h >> _S32)) * TWO_M32, float(np.int64(h & _LO32)) * TWO_M32
+
+
+@njit(**_OPTS)
+def _choose(dm, dp, seed, step, idx, stream):
+    """Signed drop of Eq. (1): dm/dp are the drops toward -1/+1 (integers)."""
+    if dm <= 0 and dp <= 0:
+        return 0
+    if dp > dm:
+        return dp
+    if dm > dp:
+        return -dm
+    if rand_u64(seed, step, idx, stream) & _ONE:
+        return dp
+    return -dm
+
+
+@njit(**_OPTS)
+def _hop(x, rounding):
+    # two independent clamps (not if/elif): the same values, and LLVM makes each one min/max
+    x = HOP_CAP if x > HOP_CAP else x
+    x = -HOP_CAP if x < -HOP_CAP else x
+    if rounding == 0:
+        return int(x)
+    a = int(math.floor(abs(x) + 0.5))
+    return a if x >= 0.0 else -a
+
+
+@njit(**_OPTS)
+def _map(t, n, lo, hi):
+    """Index ``t`` mapped into [0, n) by the edge rules; -1 when it leaves through an outlet."""
+    while True:
+        if 0 <= t < n:
+            return t
+        if t < 0:
+            if lo == PERIODIC:
+                return t % n
+            if lo == STRESS_FREE and n > 1:
+                if hi == STRESS_FREE:
+                    p = 2 * (n - 1)
+                    t = t % p
+                    return t if t < n else p - t
+                t = -t
+                continue
+            if lo == STRESS_FREE_FACE:  # about the edge cell's outer face: -1 lands on 0
+                if hi == STRESS_FREE_FACE:
+                    p = 2 * n
+                    t = t % p
+                    return t if t < n else p - 1 - t
+                t = -1 - t
+                continue
+            return 0
+        if hi == PERIODIC:
+            return t % n
+        if hi == OUTFLOW_GRADIENT or hi == FREE_OUTFLOW:
+            return -1
+        if hi == STRESS_FREE and n > 1:
+            if lo == STRESS_FREE:
+                p = 2 * (n - 1)
+                t = t % p
+                return t if t < n else p - t
+            t = 2 * (n - 1) - t
+            continue
+        if hi == STRESS_FREE_FACE:
+            if lo == STRESS_FREE_FACE:
+                p = 2 * n
+                t = t % p
+                return t if t < n else p - 1 - t
+            t = 2 * n - 1 - t
+            continue
+        return n - 1
+
+
+@njit(**_OPTS)
+def _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step):
+    """Flat index where a hop (ky, kx) from (j, i) lands; -1 if it leaves the domain.
+
+    A hop whose landing cell is solid is, with ``solid_landing = deflect``, moved sideways
+    along the landing row to the nearest open cell, first on the side it came from (against
+    its cross-stream direction; a coin when it has none), then on the other; otherwise (and if no open cell
+    exists) walked back along its straight line, one cell of its longer component at a time,
+    to the first open cell (at worst its source).
+    """
+    ty = _map(j + ky, ny, top, bottom)
+    tx = _map(i + kx, nx, left, right)
+    if ty < 0 or tx < 0:
+        return -1
+    if not solid[ty, tx]:
+        return ty * nx + tx
+    if ip[I_SOLID_LANDING] == LAND_DEFLECT:
+        if kx > 0:
+            d = -1  # back toward the side the hop came from: along the face, not through it
+        elif kx < 0:
+            d = 1
+        elif rand_u64(ip[I_SEED], step, j * nx + i, STREAM_DEFLECT) & _ONE:
+            d = 1
+        else:
+            d = -1
+        for side in (d, -d):
+            for m in range(1, nx):
+                x = _map(tx + side * m, nx, left, right)
+                if not solid[ty, x]:
+                    return ty * nx + x
+    ak, aky = abs(kx), abs(ky)
+    kk = ak if ak > aky else aky
+    for m in range(kk - 1, 0, -1):
+        sx = (ak * m) // kk
+        sy = (aky * m) // kk
+        if kx < 0:
+            sx = -sx
+        if ky < 0:
+            sy = -sy
+        ty = _map(j + sy, ny, top, bottom)
+        tx = _map(i + sx, nx, left, right)
+        if ty >= 0 and tx >= 0 and not solid[ty, tx]:
+            return ty * nx + tx
+    return j * nx + i
+
+
+@njit(**_OPTS)
+def _inflow_ghost(Z, B, i, ny, top, inflow_q):
+    if top == INFLOW_GRADIENT:
+        return Z[0, i] + inflow_q
+    if top == INFLOW_DEPTH:
+        bg = 2 * B[0, i] - B[1, i] if ny > 1 else B[0, i]
+        return bg + inflow_q
+    return B[0, i] + inflow_q  # INFLOW_HEIGHT
+
+
+@njit(**_OPTS)
+def _free_outlet_ghost(Z, B, solid, j, i, zc, cont):
+    """The ghost below cell (j, i) of the last row at a free outflow: ``zc - drop`` with
+    ``drop = max(s + |d_j - d_{j-1}|, 1 unit)``, ``s = B[j-1] - B[j]`` the base slope and ``d``
+    the depths (a solid cell's is 0; no row above: ``s = d_{j-1} = 0``). Where the flow thins
+    toward the outlet this is the surface slope of the last two rows continued; where material
+    piles on the last row it is that slope mirrored, so the pile steepens its drop: the last row
+    never sees less than the base slope (the plain continuation flattened and clogged).
+    ``cont`` (``free_outflow_rule = continue``): that plain continuation, ``Z[j-1] - zc``
+    (0 below a solid cell), at least one unit."""
+    if cont != 0:
+        drop = Z[j - 1, i] - zc if j > 0 and not solid[j - 1, i] else 0
+        return zc - (drop if drop > 1 else 1)
+    dc = zc - B[j, i]
+    if j == 0:
+        return zc - (dc if dc > 1 else 1)
+    dd = dc - (Z[j - 1, i] - B[j - 1, i])
+    drop = B[j - 1, i] - B[j, i] + (dd if dd >= 0 else -dd)
+    return zc - (drop if drop > 1 else 1)
+
+
+@njit(**_OPTS)
+def _seen(Z, B, solid, jn, i_n, zc, bc, mode):
+    """Height of neighbour (jn, i_n) as the cell (surface zc, base bc) sees it: a solid one at
+    the cell's own height ('own'), at its empty surface ('surface'), or at its base plus the
+    cell's depth ('continue': the flow surface carried on over the obstacle's base)."""
+    if solid[jn, i_n]:
+        if mode == SOLID_SEEN_OWN:
+            return zc
+        if mode == SOLID_SEEN_CONTINUE:
+            return B[jn, i_n] + (zc - bc)
+    return Z[jn, i_n]
+
+
+@njit(**_OPTS)
+def _is_wall(kind):
+    """The edge kinds that are no-flux walls (no_flux, and wall_friction and no_slip, which add to it)."""
+    return kind == NO_FLUX or kind == WALL_FRICTION or kind == NO_SLIP
+
+
+@njit(**_OPTS)
+def _friction(gy, wallf):
+    """The wall-friction rule of a wall cell: the streamwise slope ``gy`` reduced by ``wallf``
+    in magnitude, never past zero."""
+    a = abs(gy) - wallf
+    if a < 0.0:
+        a = 0.0
+    return a if gy >= 0.0 else -a
+
+
+@njit(**_OPTS)
+def _transfer(wx, wy, mat, alpha, beta, rounding):
+    """Eqs. (2)-(3) for one cell with velocity memory ``(wx, wy)`` and ``mat`` units of material:
+    ``(amount, kx, ky)``, all zero when the cell moves nothing."""
+    kx = _hop(beta * wx, rounding)
+    ky = _hop(beta * wy, rounding)
+    if (kx != 0 or ky != 0) and mat > 0:
+        a = alpha * (abs(wx) + abs(wy)) * SCALE
+        amount = mat if a >= mat else int(a)
+        if amount > 0:
+            return amount, kx, ky
+    return 0, 0, 0
+
+
+@njit(**_OPTS)
+def _total_hop(wx, wy, mat, alpha, beta, rounding, seed, step, idx):
+    """``rules.stop_rule = total`` for a cell whose two hops of Eq. (3) are 0: while
+    ``hop(beta (|wx| + |wy|)) >= 1`` it moves one cell along its larger component (a coin of
+    stream 3 on equal ones), the amount of Eq. (2); ``(amount, kx, ky)``, zeros if it stays."""
+    ax = abs(wx)
+    ay = abs(wy)
+    if mat <= 0 or _hop(beta * (ax + ay), rounding) < 1:
+        return 0, 0, 0
+    a = alpha * (ax + ay) * SCALE
+    amount = mat if a >= mat else int(a)
+    if amount <= 0:
+        return 0, 0, 0
+    if ax > ay or (ax == ay and (rand_u64(seed, step, idx, STREAM_TOTAL) & _ONE)):
+        return amount, (1 if wx > 0.0 else -1), 0
+    return amount, 0, (1 if wy > 0.0 else -1)
+
+
+@njit(**_OPTS)
+def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
+    """One cell by the full rule (edges, walls, obstacles): updates vx, vy; returns (q, kx, ky)."""
+    ny, nx = Z.shape
+    sn = ip[I_SOLID_NEIGHBOUR]
+    if solid[j, i]:
+        vx[j, i] = 0.0
+        vy[j, i] = 0.0
+        return 0, 0, 0
+    bc = B[j, i]
+    alpha, beta, keep, delta = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA]
+    body, wallf = fp[F_BODY], fp[F_WALLF]
+    rough, rough_rule, rounding, stall_reset = ip[I_ROUGH], ip[I_ROUGH_RULE], ip[I_ROUNDING], ip[I_STALL_RESET]
+    left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
+    inflow_q, outflow_q, seed = ip[I_INFLOW_Q], ip[I_OUTFLOW_Q], ip[I_SEED]
+    idx = j * nx + i
+    zc = Z[j, i]
+    # --- neighbours (ghost values at edges, the cell's own height for solid neighbours)
+    if i > 0:
+        zl = _seen(Z, B, solid, j, i - 1, zc, bc, sn)
+    elif left == PERIODIC:
+        zl = _seen(Z, B, solid, j, nx - 1, zc, bc, sn)
+    elif left == STRESS_FREE and nx > 1:
+        zl = _seen(Z, B, solid, j, 1, zc, bc, sn)
+    else:
+        zl = zc
+    if i < nx - 1:
+        zr = _seen(Z, B, solid, j, i + 1, zc, bc, sn)
+    elif right == PERIODIC:
+        zr = _seen(Z, B, solid, j, 0, zc, bc, sn)
+    elif right == STRESS_FREE and nx > 1:
+        zr = _seen(Z, B, solid, j, nx - 2, zc, bc, sn)
+    else:
+        zr = zc
+    if j > 0:
+        zu = _seen(Z, B, solid, j - 1, i, zc, bc, sn)
+    elif top == PERIODIC:
+        zu = _seen(Z, B, solid, ny - 1, i, zc, bc, sn)
+    elif top == STRESS_FREE and ny > 1:
+        zu = _seen(Z, B, solid, 1, i, zc, bc, sn)
+    elif top == INFLOW_GRADIENT or top == INFLOW_DEPTH or top == INFLOW_HEIGHT:
+        zu = _inflow_ghost(Z, B, i, ny, top, inflow_q)
+    else:
+        zu = zc
+    if j < ny - 1:
+        zd = _seen(Z, B, solid, j + 1, i, zc, bc, sn)
+    elif bottom == PERIODIC:
+        zd = _seen(Z, B, solid, 0, i, zc, bc, sn)
+    elif bottom == STRESS_FREE and ny > 1:
+        zd = _seen(Z, B, solid, ny - 2, i, zc, bc, sn)
+    elif bottom == OUTFLOW_GRADIENT:
+        zd = zc - outflow_q
+    elif bottom == FREE_OUTFLOW:
+        zd = _free_outlet_ghost(Z, B, solid, j, i, zc, ip[I_OUTFLOW_CONTINUE])
+    else:
+        zd = zc
+    # --- Eq. (1a), with the rough-bottom rule of section 2.4
+    if rough != 0 and rough_rule == 0:
+        sx = _choose(zl - zc, zr - zc, seed, step, idx, STREAM_TIE_X)
+    else:
+        sx = _choose(zc - zl, zc - zr, seed, step, idx, STREAM_TIE_X)
+        if rough != 0:
+            sx = -sx
+    # --- Eq. (1b) plus the body force of section 2.5
+    sy = _choose(zc - zu, zc - zd, seed, step, idx, STREAM_TIE_Y)
+    gx = sx * INV_SCALE
+    gy = sy * INV_SCALE + body
+    # --- diffusion (2.1)
+    if delta > 0.0:
+        ux, uy = _noise_pair(rand_u64(seed, step, idx, STREAM_NOISE))
+        gx = gx + delta * (2.0 * ux - 1.0)
+        gy = gy + delta * (2.0 * uy - 1.0)
+    fric = (i == 0 and left == WALL_FRICTION) or (i == nx - 1 and right == WALL_FRICTION)
+    if fric and wallf > 0.0:
+        gy = _friction(gy, wallf)
+    # --- viscosity (Eq. 4)
+    wx = gx + keep * vx[j, i]
+    wy = gy + keep * vy[j, i]
+    if (i == 0 and left == NO_SLIP) or (i == nx - 1 and right == NO_SLIP):
+        wy = 0.0 if ip[I_NO_SLIP_RULE] == NO_SLIP_ZERO else gy
+    if ip[I_NO_FLUX_TRANSVERSE] != 0:  # no slope and no motion across a wall at its edge cells
+        if (i == 0 and _is_wall(left)) or (i == nx - 1 and _is_wall(right)):
+            gx = 0.0
+            wx = 0.0
+        if (j == 0 and top == NO_FLUX) or (j == ny - 1 and bottom == NO_FLUX):
+            gy = 0.0
+            wy = 0.0
+    # --- transfer (Eqs. 2-3)
+    amount, kx, ky = _transfer(wx, wy, zc - B[j, i], alpha, beta, rounding)
+    if amount == 0 and ip[I_STOP_TOTAL] != 0 and _hop(beta * wx, rounding) == 0 and _hop(beta * wy, rounding) == 0:
+        amount, kx, ky = _total_hop(wx, wy, zc - B[j, i], alpha, beta, rounding, seed, step, idx)
+    if ip[I_MEMORY_RAW] != 0:  # rules.memory = raw: the next step remembers the slope g, not v
+        wx = gx
+        wy = gy
+    if amount == 0 and stall_reset != 0:
+        wx = 0.0
+        wy = 0.0
+    vx[j, i] = wx
+    vy[j, i] = wy
+    return amount, kx, ky
+
