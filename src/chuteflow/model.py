@@ -10,6 +10,7 @@ from chuteflow.config import Config, load_config
 from chuteflow.errors import ConfigError, StateError
 from chuteflow.geometry import initial_depth, obstacle_mask, tilted_base
 from chuteflow.kernels import StepParams
+from chuteflow.kernels.fixedpoint import INV_SCALE, MAX_ABS_HEIGHT
 from chuteflow.kernels.reference import reference_step
 from chuteflow.state import State
 
@@ -81,6 +82,7 @@ class Model:
                 s.inflow += r.inflow
                 s.outflow += r.outflow
                 s.step += 1
+                _check_range(s)
                 if diagnostics is not None and k == n - 1:
                     diagnostics.update(moved=r.moved, hop_x=r.hop_x, hop_y=r.hop_y)
             return
@@ -89,16 +91,48 @@ class Model:
         fp, ip = self._packed
         threads = self.config.run.threads
         _set_threads(threads)
-        inflow, out = advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, s.step, n, fp, ip,
-                              diag=diagnostics)
-        s.inflow += inflow
-        s.outflow += out
-        s.step += n
+        # The kernel adds int64 heights without checking: the run goes in chunks, each short
+        # enough that, at 8x the growth seen in the last one, no height can pass from inside
+        # the fixed-point range (|Z| < HEIGHT_LIMIT) to the int64 limit (2 * HEIGHT_LIMIT)
+        # before the check that follows it.
+        left, chunk = n, min(n, _FIRST_CHUNK)
+        peak = _peak(s)
+        while left > 0:
+            c = min(chunk, left)
+            inflow, out = advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, s.step, c, fp, ip,
+                                  diag=diagnostics if c == left else None)
+            s.inflow += inflow
+            s.outflow += out
+            s.step += c
+            left -= c
+            new_peak = _check_range(s)
+            rate = max(new_peak - peak, inflow, 0) / c
+            peak = new_peak
+            chunk = max(1, min(2 * c, int(HEIGHT_LIMIT / (8.0 * rate + 1.0))))
 
     def __repr__(self) -> str:
         from chuteflow.io.summary import model_summary
 
         return model_summary(self)
+
+
+#: every |height| stays below this (fixed-point units: MAX_ABS_HEIGHT = 2**38 h.u.)
+HEIGHT_LIMIT = 2**62
+_FIRST_CHUNK = 64
+
+
+def _peak(s: State) -> int:
+    return max(abs(int(s.height.max())), abs(int(s.height.min())))
+
+
+def _check_range(s: State) -> int:
+    """The largest |height| (units); a clean error once it leaves the fixed-point range."""
+    peak = _peak(s)
+    if peak >= HEIGHT_LIMIT:
+        raise StateError(f"at step {s.step} a height reached {peak * INV_SCALE:.3g} h.u.: beyond the fixed-point "
+                         f"range (|Z| < 2^38 = {MAX_ABS_HEIGHT:.3g} h.u.); the run is stopped (more material "
+                         f"comes in than the grid can hold)")
+    return peak
 
 
 def _set_threads(threads: int) -> None:

@@ -16,7 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from chuteflow.errors import StateError
-from chuteflow.kernels.fixedpoint import INV_SCALE, MAX_ABS_HEIGHT, to_fixed, to_float
+from chuteflow.kernels.fixedpoint import INV_SCALE, MAX_ABS_HEIGHT, exact_sum, to_fixed, to_float
 
 
 @dataclass(frozen=True)
@@ -77,8 +77,7 @@ class State:
 
     def volume(self) -> int:
         """Material in the domain, fixed-point units (exact)."""
-        m = (self.height - self.base)[~self.solid]
-        return int(m.sum(dtype=np.int64))
+        return exact_sum((self.height - self.base)[~self.solid])
 
     def budget(self) -> Budget:
         return Budget(self.step, self.volume(), self.inflow, self.outflow, self.initial_volume)

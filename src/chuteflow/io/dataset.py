@@ -96,12 +96,12 @@ def snapshot_dataset(model, diagnostics: dict | None, *, velocity: bool = False,
             hx, hy = diagnostics["hop_x"], diagnostics["hop_y"]
         else:
             moved = np.zeros((ny, nx))
-            hx = hy = np.zeros((ny, nx), dtype=np.int32)
+            hx = hy = np.zeros((ny, nx), dtype=np.int64)
         data["moved"] = (("time", "y", "x"), moved[None], _attrs("moved"))
         data["flux_x"] = (("time", "y", "x"), (moved * hx)[None], _attrs("flux_x"))
         data["flux_y"] = (("time", "y", "x"), (moved * hy)[None], _attrs("flux_y"))
-        data["hop_x"] = (("time", "y", "x"), np.asarray(hx, dtype=np.int32)[None], _attrs("hop_x"))
-        data["hop_y"] = (("time", "y", "x"), np.asarray(hy, dtype=np.int32)[None], _attrs("hop_y"))
+        data["hop_x"] = (("time", "y", "x"), np.asarray(hx, dtype=np.int64)[None], _attrs("hop_x"))
+        data["hop_y"] = (("time", "y", "x"), np.asarray(hy, dtype=np.int64)[None], _attrs("hop_y"))
     coords = {
         "time": ("time", np.array([s.step], dtype=np.int64), {"long_name": "step", "units": "step", "axis": "T"}),
     }

@@ -1113,8 +1113,8 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     qin = np.zeros(nx, dtype=np.int64)
     tin = np.full(nx, -1, dtype=np.int64)
     dq = np.zeros(shape if want else (1, 1), dtype=np.int64)
-    dkx = np.zeros(shape if want else (1, 1), dtype=np.int32)
-    dky = np.zeros(shape if want else (1, 1), dtype=np.int32)
+    dkx = np.zeros(shape if want else (1, 1), dtype=np.int64)
+    dky = np.zeros(shape if want else (1, 1), dtype=np.int64)
     stats = np.zeros(4, dtype=np.int64)
     args = (Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip, L, band_edges, solidcum, ring,
             H, S, touched, qb, kxb, kyb, sxb, syb, tgt, qin, tin, want, dq, dkx, dky, stats)

@@ -30,3 +30,17 @@ def to_float(q) -> np.ndarray:
 
 def scalar_to_fixed(x: float) -> int:
     return int(np.rint(float(x) * SCALE))
+
+
+def exact_sum(q: np.ndarray) -> int:
+    """The exact sum of int64 values, as a Python integer.
+
+    An int64 sum wraps silently (a 1024 x 1024 layer 6e5 deep is 1.1e19 units). Each value is
+    split as ``q = hi * 2**31 + lo`` with ``0 <= lo < 2**31`` and ``|hi| <= 2**32``; over at most
+    2**28 cells (the grid's bound) neither partial sum can leave int64, and the two are combined
+    in Python integers.
+    """
+    q = np.asarray(q, dtype=np.int64).reshape(-1)
+    hi = int((q >> 31).sum(dtype=np.int64))
+    lo = int((q & (2**31 - 1)).sum(dtype=np.int64))
+    return (hi << 31) + lo

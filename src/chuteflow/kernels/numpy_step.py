@@ -16,7 +16,7 @@ from chuteflow.boundaries import (
     FREE_OUTFLOW, INFLOW_DEPTH, INFLOW_GRADIENT, INFLOW_HEIGHT, NO_SLIP, OUTFLOW_GRADIENT, PERIODIC,
     STRESS_FREE, WALL_FRICTION,
 )
-from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
+from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE, exact_sum
 from chuteflow.kernels.params import StepParams
 
 _INFLOWS = (INFLOW_GRADIENT, INFLOW_DEPTH, INFLOW_HEIGHT)
@@ -245,13 +245,13 @@ def numpy_step(Z, B, solid, vx, vy, vin, step: int, p: StepParams):
         for c in range(cols.size):  # walk down a column blocked by a solid cell: rare
             while rows[c] > 0 and solid[rows[c], cols[c]]:
                 rows[c] -= 1
-        inflow = int(qi.sum())
+        inflow = exact_sum(qi)
         src_t = np.where(rows < 0, -1, rows * nx + cols)
         tgt = np.concatenate([tgt, src_t])
         q = np.concatenate([q, qi])
         src = np.concatenate([src, np.full(qi.size, -1, dtype=np.int64)])
     stay = tgt >= 0
-    outflow = int(q[~stay].sum())
+    outflow = exact_sum(q[~stay])
     gain = np.bincount(tgt[stay], weights=q[stay], minlength=n)
     own = src >= 0
     loss = np.bincount(src[own], weights=q[own], minlength=n)

@@ -213,8 +213,8 @@ def reference_step(Z, B, solid, vx, vy, inflow_memory, step: int, p: StepParams)
     new_vy = np.array(vy, dtype=np.float64, copy=True)
     new_vin = np.array(inflow_memory, dtype=np.float64, copy=True)
     moved = np.zeros((ny, nx), dtype=np.int64)
-    hop_x = np.zeros((ny, nx), dtype=np.int32)
-    hop_y = np.zeros((ny, nx), dtype=np.int32)
+    hop_x = np.zeros((ny, nx), dtype=np.int64)
+    hop_y = np.zeros((ny, nx), dtype=np.int64)
     deposits = {}  # flat index -> change, in Python integers
     inflow = outflow = 0
 
