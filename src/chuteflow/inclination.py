@@ -380,14 +380,24 @@ def stall_inclination(config: Config) -> float:
     return float(measure_stall(config)["stopping"])
 
 
+def reference_inclination(config: Config) -> float:
+    """The inclination ``phi = 1`` means: the measured stopping inclination
+    (``rules.phi_reference = "stall"``) or the angle of repose of section 2, ``1/beta``
+    (``"repose"``: the slope below which ``int(beta * slope) = 0``, whatever the memory does)."""
+    if config.rules.phi_reference.value == "repose":
+        return 1.0 / float(config.rules.beta)
+    return stall_inclination(config)
+
+
 def resolve_incline(config: Config) -> Config:
     """``config`` with the inclination its ``rules.phi`` asks for: ``rules.base_slope`` (incline =
-    "base") or ``rules.g0`` (incline = "body_force", so that g0 * g0_scale = phi * stopping).
+    "base") or ``rules.g0`` (incline = "body_force", so that g0 * g0_scale = phi * reference, the
+    reference being the stopping inclination or 1/beta, :func:`reference_inclination`).
     Idempotent: the stall inclination does not depend on base_slope or g0."""
     r = config.rules
     if r.phi <= 0:
         return config
-    s = r.phi * stall_inclination(config)
+    s = r.phi * reference_inclination(config)
     if r.incline.value == "base":
         rules = r.model_copy(update={"base_slope": float(s)})
     else:

@@ -80,6 +80,11 @@ class Incline(str, Enum):
     body_force = "body_force"
 
 
+class PhiReference(str, Enum):
+    stall = "stall"
+    repose = "repose"
+
+
 class RulesConfig(_Section):
     """The transfer rule (Eqs. 1-4) and its embellishments (sections 2.1-2.5)."""
 
@@ -101,6 +106,7 @@ class RulesConfig(_Section):
     memory: Memory = _p(Memory.corrected, "what Eq. (4)'s 'slope from the previous time step' is: the 'corrected' v of the last step (stall slope nu/beta) or its 'raw' slope g, before the memory term (stall slope 1/(beta (2 - nu)))", "")
     stop_rule: StopRule = _p(StopRule.axis, "when a cell stops, Eq. (3) against section 2's text: 'axis' (it moves nothing while int(beta*v) is 0 on both axes) or 'total' (it still moves one cell along its larger component while hop(beta*(|v_x|+|v_y|)) >= 1: the total slope below 1/beta stops it)", "")
     wall_friction: float = _p(0.0, "amount subtracted from the streamwise slope at 'wall_friction' wall cells (2.3)", "h.u./cell", ge=0.0, le=1.0e4)
+    phi_reference: PhiReference = _p(PhiReference.stall, "what phi is relative to: the 'stall' inclination measured by the stopping protocol (2.6), or the paper's angle of 'repose' 1/beta (section 2)", "")
 
 
 class BoundaryConfig(_Section):
