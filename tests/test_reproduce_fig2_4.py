@@ -220,6 +220,27 @@ def test_fig4_classifier_regimes():
     assert (f["regime"], f["standoff"]) == ("no_shock", 0.0) and f["apex_depth"] < 0.2 * h0
 
 
+def test_fig4_classifier_judges_motion_over_many_steps():
+    """Intermittent flow (noise 3, phi 1.09, fast size): at any one step only ~10% of the upstream
+    cells move, but every one of them moves within 100 steps and material keeps entering. The
+    one-step judgement called this "stalled" (issue 11); the classifier now looks at the last
+    MOVING_WINDOW steps."""
+    from chuteflow.analysis.shocks import centreline_profile
+    from chuteflow.reproduction.fig2_4 import _FAST4, _fig4_run, _h0, _moving_fraction
+
+    m, r = _fig4_run("fig4", 1.09, fast=True, overrides=["rules.delta=3"])
+    assert r["regime"] != "stalled"
+    assert r["moving_fraction"] > 0.9
+    inflow0 = m.state.inflow
+    diag = {}
+    m.step(1, diagnostics=diag)
+    d, sol = m.state.depth(), m.state.solid
+    one_step = _moving_fraction(diag["moved"] > 0, d, sol, _h0(m.config), int(centreline_profile(d, sol).tip_y))
+    assert one_step < 0.5  # what the old classifier looked at
+    m.step(99)
+    assert m.state.inflow - inflow0 > 0
+
+
 def test_fig4_fast(fig4_fast):
     r = fig4_fast
     c = _claims(r)

@@ -14,6 +14,7 @@ import numpy as np
 from chuteflow.config import load_config
 from chuteflow.model import Model
 from chuteflow.reproduction.base import CaseResult, Claim, register_case
+from chuteflow.sweeps.measures import Record
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -269,10 +270,17 @@ def _h0(cfg) -> float:
     return float(cfg.boundary.inflow_depth) if cfg.boundary.top.value == "inflow_depth" else float(cfg.initial.depth)
 
 
-def _moving_fraction(diag, depth, solid, h0: float, tip: int, rise: float = 0.05):
+#: steps over which the classifier judges whether the incoming flow moves: a flow of thin
+#: travelling waves moves only a fraction of the cells at any one step, but every cell within
+#: a wave period (issue 11: the one-step judgement called such flows "stalled")
+MOVING_WINDOW = 100
+
+
+def _moving_fraction(moved, depth, solid, h0: float, tip: int, rise: float = 0.05):
     """Fraction of the undisturbed open cells (depth <= (1 + rise) h0) of the upstream half
-    (rows 0 .. tip/2) that moved material in the last step (None without diagnostics)."""
-    if not diag or "moved" not in diag:
+    (rows 0 .. tip/2) that moved material at least once in the last ``MOVING_WINDOW`` steps
+    (``moved``: the mask of those cells; None: not recorded)."""
+    if moved is None:
         return None
     rows = slice(0, max(tip // 2, 1))
     open_ = ~np.asarray(solid)[rows]
@@ -280,7 +288,20 @@ def _moving_fraction(diag, depth, solid, h0: float, tip: int, rise: float = 0.05
     sel = und if und.sum() >= 10 else open_
     if not sel.any():
         return None
-    return float((np.asarray(diag["moved"])[rows][sel] > 0).mean())
+    return float(np.asarray(moved)[rows][sel].mean())
+
+
+def _step_watching(m, n: int, window: int = MOVING_WINDOW) -> np.ndarray:
+    """Advance ``m`` by ``n`` steps; the mask of the cells that moved material in any of the last
+    ``window`` of them."""
+    w = min(window, n)
+    m.step(n - w)
+    moved = np.zeros(m.state.shape, dtype=bool)
+    for _ in range(w):
+        diag = {}
+        m.step(1, diagnostics=diag)
+        moved |= diag["moved"] > 0
+    return moved
 
 
 def _waves(d: np.ndarray, hyst: float) -> int:
@@ -310,7 +331,8 @@ def _front(depth, solid, h0: float, *, moving: float | None = None, rise: float 
     depth increases abruptly"), ``standoff = tip_y - front``. Regimes, in this order:
 
     * ``stalled``: the incoming flow does not move: fewer than ``min_moving`` of the undisturbed
-      cells of the upstream half moved material in the last step (needs ``moving``);
+      cells of the upstream half moved material in the last ``MOVING_WINDOW`` steps (needs
+      ``moving``);
     * ``no_shock``: flowing, and no zone deeper than ``(1 + rise) * h0`` touches the tip (standoff
       0): the flow reaches the tip undisturbed, or drawn down (shallower than h0, as under
       ``rules.solid_neighbour = surface`` with ``solid_landing = deflect``, where the obstacle face
@@ -362,14 +384,14 @@ def _wake(depth, solid, h0: float) -> float:
     return float(box.mean() / h0) if box.size else float("nan")
 
 
-def _classify_model(m, *, prev=None) -> dict:
-    """Classify a model that has just run a step with diagnostics (``m._last_diag``)."""
+def _classify_model(m, moved, *, prev=None) -> dict:
+    """Classify a model; ``moved``: the cells that moved in the last steps (:func:`_step_watching`)."""
     h0 = _h0(m.config)
     d, sol = m.state.depth(), m.state.solid
     from chuteflow.analysis.shocks import centreline_profile
 
     tip = int(centreline_profile(d, sol).tip_y)
-    out = _front(d, sol, h0, moving=_moving_fraction(getattr(m, "_last_diag", None), d, sol, h0, tip))
+    out = _front(d, sol, h0, moving=_moving_fraction(moved, d, sol, h0, tip))
     out["wake_over_h0"] = _wake(d, sol, h0)
     if prev is not None:
         step0, front0 = prev
@@ -383,16 +405,8 @@ def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None
     n = steps if steps is not None else (2500 if fast else cfg.run.steps)
     m = Model(cfg)
     n0 = int(0.8 * n)
-    m.step(n0 - 1)
-    diag = {}
-    m.step(1, diagnostics=diag)
-    m._last_diag = diag
-    first = _classify_model(m)
-    m.step(n - n0 - 1)
-    diag = {}
-    m.step(1, diagnostics=diag)
-    m._last_diag = diag
-    return m, _classify_model(m, prev=(n0, first["front_y"]))
+    first = _classify_model(m, _step_watching(m, n0))
+    return m, _classify_model(m, _step_watching(m, n - n0), prev=(n0, first["front_y"]))
 
 
 # measures of the phi sweep (chuteflow.sweeps): the same classifier on each finished point
@@ -404,7 +418,11 @@ def _point_front(run) -> dict:
     from chuteflow.analysis.shocks import centreline_profile
 
     tip = int(centreline_profile(d, sol).tip_y)
-    return _front(d, sol, h0, moving=_moving_fraction(run.diagnostics, d, sol, h0, tip))
+    moved = run.moved_any(_MOVING_RECORD) if run.record is not None and run.record.moved else None
+    return _front(d, sol, h0, moving=_moving_fraction(moved, d, sol, h0, tip))
+
+
+_MOVING_RECORD = Record(last=MOVING_WINDOW, every=1, depth=False, moved=True)
 
 
 def _sweep_regime(run) -> str:
@@ -426,7 +444,7 @@ def _sweep_front_speed(run) -> float:
 def _sweep_measures():
     from chuteflow.sweeps.measures import Measure, Record
 
-    return [Measure("fig4_regime", _sweep_regime, kind="str", categories=REGIMES4,
+    return [Measure("fig4_regime", _sweep_regime, kind="str", categories=REGIMES4, record=_MOVING_RECORD,
                     description="Fig. 4 regime at the wedge (reproduction.fig2_4._front)"),
             Measure("fig4_standoff", _sweep_standoff, units="cells",
                     description="centreline distance from the front of the disturbed zone to the tip"),

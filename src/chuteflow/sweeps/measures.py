@@ -47,11 +47,13 @@ KINDS = ("float", "int", "bool", "str")
 class Record:
     """Snapshots a measure needs: every ``every`` steps (None: only the window's first and last
     step) over the last ``last`` steps (int) or the last fraction ``last`` (float <= 1) of the
-    run; ``depth``: keep the depth field (else only the counters)."""
+    run; ``depth``: keep the depth field (else only the counters); ``moved``: keep the mask of the
+    cells that moved material in the snapshot's step."""
 
     last: float | int = 0.25
     every: int | None = None
     depth: bool = True
+    moved: bool = False
 
     def span(self, total: int) -> int:
         if isinstance(self.last, float) and self.last <= 1.0:
@@ -77,6 +79,7 @@ class Snapshot:
     outflow: int
     volume: int
     depth: np.ndarray | None = None
+    moved: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -189,6 +192,14 @@ class PointRun:
         if any(self.snapshots[s].depth is None for s in steps):
             raise RuntimeError("the snapshots of this record hold no depth")
         return np.array(steps), np.stack([self.snapshots[s].depth for s in steps])
+
+    def moved_any(self, record: Record) -> np.ndarray:
+        """Cells that moved material in at least one snapshot step of ``record`` (``moved=True``)."""
+        steps = [s for s in record.steps(self.config.run.steps) if s in self.snapshots]
+        masks = [self.snapshots[s].moved for s in steps]
+        if not masks or any(m is None for m in masks):
+            raise RuntimeError("the snapshots of this record hold no moved mask")
+        return np.logical_or.reduce(masks)
 
     def counters(self, record: Record) -> tuple[Snapshot, Snapshot]:
         """The first and last snapshot of ``record``'s window."""

@@ -85,26 +85,31 @@ def _run(task: PointTask, t0: float) -> PointResult:
     model = Model(config)
     total = config.run.steps
     wants: dict[int, bool] = {}  # snapshot step -> keep depth
+    moved_at: set[int] = set()   # snapshot steps that keep the moved mask
     for m in task.measures:
         if m.record is not None:
             for s in m.record.steps(total):
                 wants[s] = wants.get(s, False) or m.record.depth
+                if m.record.moved and s > 0:
+                    moved_at.add(s)
     snaps: dict[int, Snapshot] = {}
     diag: dict[str, Any] = {}
 
-    def snap(step):
+    def snap(step, d=None):
         if step in wants:
             st = model.state
             snaps[step] = Snapshot(step, st.inflow, st.outflow, st.volume(),
-                                   st.depth() if wants[step] else None)
+                                   st.depth() if wants[step] else None,
+                                   d["moved"] > 0 if step in moved_at and d else None)
 
     current = 0
     snap(0)
     for s in sorted({*wants, total}):
         if s > current:
-            model.step(s - current, diagnostics=diag if s == total else None)
+            d = diag if s == total else ({} if s in moved_at else None)
+            model.step(s - current, diagnostics=d)
             current = s
-            snap(s)
+            snap(s, d)
     run = PointRun(model, config, diag, snaps)
     values, errors = {}, []
     for m in task.measures:
