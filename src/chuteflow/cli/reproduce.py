@@ -21,6 +21,8 @@ def reproduce(
     sets: Optional[List[str]] = SetOpt,
     fast: bool = typer.Option(False, "--fast", help="small, CI-sized versions of each case"),
     overwrite: bool = typer.Option(False, "--overwrite", help="write into a non-empty report folder"),
+    readings: bool = typer.Option(False, "--readings", help="run the reading matrix of the failing claims instead "
+                                  "(readings.md, readings.json; figures: 2 4 7 8)"),
 ):
     """Reproduce the paper's case studies; write report.md, report.html and results.json.
 
@@ -47,11 +49,27 @@ def reproduce(
     except OSError as exc:
         raise OutputError(f"report folder '{out}' cannot be created: {exc.strerror}") from None
     t0 = time.perf_counter()
+    if readings:
+        from chuteflow.reproduction.readings import FIGURES, reading_matrix, write_matrix
+
+        for f in chosen:
+            if f not in FIGURES:
+                raise ChuteflowError(f"the reading matrix covers figures {', '.join(FIGURES)}, not '{f}'")
+        if overrides:
+            raise ChuteflowError("--readings runs the presets' readings; it takes no --set")
+        result = reading_matrix(fast=fast, figures=chosen or None)
+        paths = write_matrix(result, out, command=_command())
+        typer.echo(f"reading matrix: {len(result['rows'])} cells; {time.perf_counter() - t0:.1f} s")
+        typer.echo(str(paths["readings.md"]))
+        return
     results = run_cases(chosen or None, out, fast=fast, overrides=overrides)
     elapsed = time.perf_counter() - t0
-    command = "chuteflow " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "chuteflow reproduce"
-    paths = write_report(results, out, command=command, elapsed_s=elapsed, fast=fast)
+    paths = write_report(results, out, command=_command(), elapsed_s=elapsed, fast=fast)
     n = sum(len(r.claims) for r in results)
     held = sum(c.holds for r in results for c in r.claims)
     typer.echo(f"{held} of {n} claims hold; {elapsed:.1f} s")
     typer.echo(str(paths["report.md"]))
+
+
+def _command() -> str:
+    return "chuteflow " + " ".join(shlex.quote(a) for a in sys.argv[1:]) if sys.argv[1:] else "chuteflow reproduce"

@@ -1,0 +1,398 @@
+"""The reading matrix (issue 11): each failing claim of the paper under every reading its text
+allows, run with chuteflow's own sweep machinery (:func:`chuteflow.sweeps.sweep`).
+
+A *reading* is a value of one of the options in :data:`OPTIONS` (the open points of the paper
+listed in ``docs/model.md``). For each figure whose claims fail under the defaults (Fig. 2's text
+claim, Figs. 4, 7 and 8) a sweep varies the readings that can plausibly interact (their full
+product) and, one at a time, those that cannot; every cell of the matrix is one reading, its
+measured numbers and, for each claim, whether it holds by the criterion of the figure's case
+(:mod:`chuteflow.reproduction.fig2_4`, :mod:`chuteflow.reproduction.fig5_8`). Options that are
+not in this build of chuteflow are reported as missing, never silently left out.
+
+``chuteflow reproduce --readings`` writes ``readings.md`` and ``readings.json`` into the report
+folder; ``fast=True`` is the CI-sized machinery test (tiny grids, few cells).
+"""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from chuteflow.config.parameters import SECTIONS
+from chuteflow.sweeps.measures import Measure, Record
+
+#: every reading option of issue 11, its values (default first)
+OPTIONS = {
+    "rules.stop_rule": ("axis", "total"),
+    "rules.memory": ("corrected", "raw"),
+    "rules.phi_reference": ("stall", "repose"),
+    "boundary.inflow_rule": ("ghost", "held"),
+    "rules.update": ("synchronous", "sequential"),
+}
+#: the options whose product is swept on Figs. 4 and 7 (they can interact); the rest one at a time
+INTERACTING = ("rules.stop_rule", "rules.memory", "rules.phi_reference", "boundary.inflow_rule")
+
+
+def available() -> tuple[dict, list[str]]:
+    """The options this build declares (``{key: values}``) and the keys it does not have."""
+    have, missing = {}, []
+    for key, values in OPTIONS.items():
+        section, name = key.split(".")
+        field = SECTIONS[section].model_fields.get(name)
+        if field is None:
+            missing.append(key)
+        else:
+            have[key] = values
+    return have, missing
+
+
+def _cells(have: dict, interacting: tuple[str, ...]) -> list[dict]:
+    """The readings to run: the full product of the interacting options present, then each other
+    option alone at its non-default values."""
+    inter = [k for k in interacting if k in have]
+    cells = [dict(zip(inter, vals)) for vals in itertools.product(*(have[k] for k in inter))]
+    for k, vals in have.items():
+        if k not in inter:
+            cells += [{k: v} for v in vals[1:]]
+    return cells
+
+
+def _label(reading: dict) -> str:
+    parts = [f"{k.split('.')[1]}={v}" for k, v in reading.items() if v != OPTIONS[k][0]]
+    return ", ".join(parts) or "defaults"
+
+
+def _sweep_cells(preset: str, cells: list[dict], *, extra_vary: dict | None = None, overrides=(),
+                 measures, workers: int):
+    # workers = 0: the serial executor (no pool to start: the fast matrix)
+    """One sweep per distinct set of varied keys (``cells`` share keys in groups); yields
+    ``(reading, extra_values, point)`` for every point."""
+    from chuteflow.sweeps import sweep
+
+    groups: dict[tuple, list[dict]] = {}
+    for c in cells:
+        groups.setdefault(tuple(c), []).append(c)
+    for keys, group in groups.items():
+        vary = {k: sorted({c[k] for c in group}, key=OPTIONS[k].index) for k in keys}
+        vary.update(extra_vary or {})
+        ds = sweep(preset, vary=vary, overrides=list(overrides), measures=measures,
+                   executor="local" if workers else "serial", workers=workers or None, progress=False)
+        evals = list(extra_vary.values()) if extra_vary else []
+        for c in group:
+            for combo in itertools.product(*evals) if evals else [()]:
+                sel = dict(c) | dict(zip(extra_vary or {}, combo))
+                pt = ds.sel(sel)
+                if "seed" in pt.dims:
+                    pt = pt.isel(seed=0)
+                yield c, dict(zip(extra_vary or {}, combo)), pt
+
+
+def _value(pt, name):
+    v = pt[name].values
+    v = v.item() if hasattr(v, "item") else v
+    if isinstance(v, float) and math.isnan(v):
+        return None
+    return v
+
+
+# ----------------------------------------------------------------------------- measures
+
+def _fig4_wake(run) -> float:
+    from chuteflow.reproduction.fig2_4 import _h0, _wake
+
+    return _wake(run.depth, run.solid, _h0(run.config))
+
+
+def _fig4_waves(run) -> int:
+    from chuteflow.reproduction.fig2_4 import _point_front
+
+    return _point_front(run)["waves"]
+
+
+def _fig4_jump3(run) -> float:
+    from chuteflow.reproduction.fig2_4 import _point_front
+
+    return _point_front(run)["jump3"]
+
+
+def _fig2_cutoffs(run) -> dict:
+    from chuteflow.analysis.slopes import cell_slopes
+
+    cfg = run.config
+    periodic = (cfg.boundary.top.value == "periodic", cfg.boundary.left.value == "periodic")
+    sy, sx, total = cell_slopes(run.surface, periodic=periodic, solid=run.solid)
+    comp = np.maximum(sy, sx)
+    z = run.surface
+    crit = 1.0 / cfg.rules.beta
+    low = comp < 0.5 * crit
+    lo_q, hi_q = np.quantile(z, [0.25, 0.75])
+    extreme = (z <= lo_q) | (z >= hi_q)
+    return {"axis": float(np.quantile(comp, 0.995)) / crit, "total": float(np.quantile(total, 0.995)) / crit,
+            "low": float(low.mean()), "low_extreme": float(extreme[low].mean()) if low.any() else 0.0}
+
+
+def _fig2_axis(run) -> float:
+    return _fig2_cutoffs(run)["axis"]
+
+
+def _fig2_total(run) -> float:
+    return _fig2_cutoffs(run)["total"]
+
+
+def _fig2_low(run) -> float:
+    return _fig2_cutoffs(run)["low"]
+
+
+def _fig2_low_extreme(run) -> float:
+    return _fig2_cutoffs(run)["low_extreme"]
+
+
+def _chevron_record(cfg) -> Record:
+    """Depth snapshots at every step of ``run.output_steps`` (spaced by their common divisor)."""
+    snaps = sorted(cfg.run.output_steps) or [cfg.run.steps]
+    total = cfg.run.steps
+    gaps = [total - s for s in snaps if s < total]
+    every = math.gcd(*gaps) if gaps else None
+    return Record(last=max(gaps) if gaps else 1, every=every)
+
+
+def _fig7_series(run) -> str:
+    """JSON of the most prominent chevron line at each snapshot: [angle, distance, lambda]."""
+    from chuteflow.reproduction.fig5_8 import _chevrons, _dominant
+
+    cfg = run.config
+    out = []
+    for s in sorted(cfg.run.output_steps):
+        d = run.snapshots[s].depth
+        t = _dominant(_chevrons(d, cfg))
+        out.append(None if t is None else [round(t["angle"], 2), round(t["distance"], 2), bool(t["lam"])])
+    return json.dumps(out)
+
+
+def _fig8_lattice(run, at: int | None = None) -> str:
+    from chuteflow.reproduction.fig5_8 import _lattice
+
+    d = run.depth if at is None else run.snapshots[at].depth
+    cross, stream = _lattice(d, periodic_x=run.config.boundary.left.value == "periodic")
+    return json.dumps([round(cross.wavelength, 2), round(cross.power_fraction, 3),
+                       round(stream.wavelength, 2), round(stream.power_fraction, 3), d.shape[0] - 10, d.shape[1]])
+
+
+def _fig8_mid(run) -> str:
+    return _fig8_lattice(run, at=min(run.config.run.output_steps))
+
+
+# ----------------------------------------------------------------------------- the figures
+
+def _fig2(fast: bool, have: dict, workers: int) -> list[dict]:
+    # nu = 1 in Fig. 2: the memory readings coincide and there is no phi; the stop rule and the
+    # update order are what can change the relaxed surface
+    keys = [k for k in ("rules.stop_rule", "rules.update") if k in have]
+    cells = _cells({k: have[k] for k in keys}, ("rules.stop_rule",))
+    ov = [f"run.steps={600 if fast else 3000}"]
+    ms = [Measure("axis_cutoff", _fig2_axis), Measure("total_cutoff", _fig2_total),
+          Measure("low_fraction", _fig2_low), Measure("low_at_extremes", _fig2_low_extreme)]
+    rows = []
+    for c, _, pt in _sweep_cells("fig2", cells, overrides=ov, measures=ms, workers=workers):
+        axis, total = _value(pt, "axis_cutoff"), _value(pt, "total_cutoff")
+        low, ext = _value(pt, "low_fraction"), _value(pt, "low_at_extremes")
+        rows.append({"figure": "2", "reading": c, "setup": "preset fig2",
+                     "measured": {"axis_cutoff_over_inv_beta": _r(axis), "total_cutoff_over_inv_beta": _r(total),
+                                  "low_fraction": _r(low), "low_at_extremes": _r(ext)},
+                     "claims": {"axis cut-off at 1/beta": _ok(axis, lambda a: abs(a - 1) <= 0.05),
+                                "total slope below 1/beta (text)": _ok(total, lambda t: t <= 1.05),
+                                "low slopes in valleys and near peaks": bool(
+                                    low is not None and low > 0.02 and ext > 0.6)}})
+    return rows
+
+
+def _fig4(fast: bool, have: dict, workers: int) -> list[dict]:
+    from chuteflow.reproduction.fig2_4 import _MOVING_RECORD, REGIMES4, _sweep_regime, _sweep_standoff, _thresholds
+
+    cells = _cells(have, INTERACTING)
+    if fast:
+        ov = ["grid.nx=60", "grid.ny=60", "obstacle.length=12", "obstacle.width=9", "run.steps=800"]
+        phis = [1.04, 1.09, 1.16]
+        cells = cells[:2]
+    else:
+        ov = []
+        phis = [1.0, 1.04, 1.06, 1.08, 1.09, 1.10, 1.12, 1.13, 1.16, 1.2]
+    ms = [Measure("regime", _sweep_regime, kind="str", categories=REGIMES4, record=_MOVING_RECORD),
+          Measure("standoff", _sweep_standoff), Measure("waves", _fig4_waves, kind="int"),
+          Measure("wake", _fig4_wake), Measure("jump3", _fig4_jump3), Measure("base_slope", _base_slope)]
+    by_reading: dict[str, dict] = {}
+    for c, extra, pt in _sweep_cells("fig4", cells, extra_vary={"rules.phi": phis}, overrides=ov, measures=ms,
+                                     workers=workers):
+        e = by_reading.setdefault(json.dumps(c), {"reading": c, "sweep": []})
+        e["sweep"].append([extra["rules.phi"], str(_value(pt, "regime")), _value(pt, "standoff"),
+                           _value(pt, "waves"), _r(_value(pt, "wake")), _r(_value(pt, "base_slope"))])
+    pyr = {}
+    for c, _, pt in _sweep_cells("fig4_pyramid", cells, extra_vary={"rules.phi": [1.09]}, overrides=ov,
+                                 measures=ms, workers=workers):
+        pyr[json.dumps(c)] = (str(_value(pt, "regime")), _value(pt, "standoff"), _r(_value(pt, "jump3")))
+    rows = []
+    for key, e in by_reading.items():
+        sw = sorted(e["sweep"])
+        at = next(r for r in sw if abs(r[0] - 1.09) < 1e-9)
+        lo, hi = _thresholds([r[0] for r in sw], [r[1] for r in sw])
+        p_reg, p_so, p_jump = pyr[key]
+        h0 = 10.0
+        rows.append({"figure": "4", "reading": e["reading"], "setup": "preset fig4" + (" (tiny)" if fast else ""),
+                     "measured": {"at_1.09": f"{at[1]} ({at[2]:.0f})", "waves_1.09": at[3], "wake_1.09": at[4],
+                                  "base_slope_1.09": at[5],
+                                  "first_non_subsonic": lo, "first_attached": hi,
+                                  "pyramid_1.09": f"{p_reg} ({p_so:.0f}), jump {p_jump}",
+                                  "sweep": " ".join(f"{r[0]}:{r[1][:3]}" for r in sw)},
+                     "claims": {"detached at 1.09": at[1] == "detached",
+                                "waves inside": bool(at[1] == "detached" and at[3] >= 1),
+                                "expansion fan": bool(at[4] is not None and at[4] < 0.5),
+                                "subsonic below ~1.08": bool(lo is not None and abs(lo - 1.08) <= 0.025),
+                                "attached above ~1.13": bool(hi is not None and abs(hi - 1.13) <= 0.035),
+                                "pyramid shocks": bool(p_reg in ("detached", "attached") and p_jump is not None
+                                                       and p_jump >= 0.2 * h0)}})
+    return rows
+
+
+def _base_slope(run) -> float:
+    """The base slope the point's phi resolved to (h.u./cell)."""
+    return float(run.model.config.rules.base_slope)
+
+
+def _fig7(fast: bool, have: dict, workers: int) -> list[dict]:
+    from chuteflow.config import load_config
+    from chuteflow.reproduction.fig5_8 import PAPER_ANGLES, THRESHOLDS
+
+    cells = _cells(have, INTERACTING)
+    if fast:
+        ov = ["grid.nx=40", "grid.ny=60", "initial.notch_length=8", "run.steps=600", "run.output_steps=[200, 400, 600]"]
+        cells = cells[:2]
+    else:
+        ov = ["grid.nx=100"]
+    cfg = load_config("fig7", overrides=ov)
+    ms = [Measure("chevrons", _fig7_series, kind="str", record=_chevron_record(cfg))]
+    rows = []
+    tol = THRESHOLDS["angle_tolerance_deg"]
+    for c, _, pt in _sweep_cells("fig7", cells, overrides=ov, measures=ms, workers=workers):
+        raw = _value(pt, "chevrons")
+        series = json.loads(raw) if raw else []
+        found = bool(series) and all(s is not None for s in series)
+        ang = [s[0] for s in series] if found else []
+        dist = [s[1] for s in series] if found else []
+        rows.append({"figure": "7", "reading": c, "setup": f"preset fig7, {cfg.grid.nx} wide",
+                     "measured": {"angles_deg": " / ".join(f"{s[0]:.2f}{'L' if s[2] else 'V'}" if s else "-"
+                                                          for s in series) or str(pt["error"].values),
+                                  "distances": " / ".join(f"{s[1]:.1f}" if s else "-" for s in series)},
+                     "claims": {"angle falls": bool(found and all(a > b for a, b in zip(ang, ang[1:]))),
+                                "distance grows": bool(found and all(a < b for a, b in zip(dist, dist[1:]))),
+                                "angles beside the paper's": bool(found and len(ang) == 3 and all(
+                                    abs(a - p) <= tol for a, p in zip(ang, PAPER_ANGLES)))}})
+    return rows
+
+
+#: Fig. 8's caption gives neither boundaries, initial state nor duration: the set-ups tried
+FIG8_SETUPS = {
+    "notched no-slip chute (preset)": [],
+    "periodic X, flat bed, initial noise 10": ["boundary.left=periodic", "boundary.right=periodic",
+                                               "initial.wall_notches=0", "initial.noise=10"],
+    "periodic X, rough bottom, initial noise 30": ["boundary.left=periodic", "boundary.right=periodic",
+                                                   "initial.wall_notches=0", "initial.noise=30",
+                                                   "rules.rough_bottom=true"],
+}
+
+
+def _fig8(fast: bool, have: dict, workers: int) -> list[dict]:
+    from chuteflow.reproduction.fig5_8 import THRESHOLDS
+
+    cells = _cells({k: v for k, v in have.items() if k != "rules.update"}, INTERACTING)
+    steps = (300, 600) if fast else (2000, 5000)
+    base = [f"run.steps={steps[1]}", f"run.output_steps=[{steps[0]}]"] + (["grid.nx=40", "grid.ny=40"] if fast else [])
+    setups = dict(list(FIG8_SETUPS.items())[:1]) if fast else FIG8_SETUPS
+    if fast:
+        cells = cells[:2]
+    T = THRESHOLDS["lattice_power_fraction"]
+    rows = []
+    for name, extra in setups.items():
+        ms = [Measure("lattice_end", _fig8_lattice, kind="str"),
+              Measure("lattice_mid", _fig8_mid, kind="str", record=Record(last=steps[1] - steps[0], every=None))]
+        for c, _, pt in _sweep_cells("fig8", cells, overrides=base + extra, measures=ms, workers=workers):
+            for tag, at in (("lattice_mid", steps[0]), ("lattice_end", steps[1])):
+                raw = _value(pt, tag)
+                if not raw:
+                    rows.append({"figure": "8", "reading": c, "setup": f"{name}, {at} steps",
+                                 "measured": {"error": str(pt["error"].values)}, "claims": {"lattice": False}})
+                    continue
+                cw, cf, sw, sf, nyi, nxi = json.loads(raw)
+                ok = cf >= T and sf >= T and cw <= nxi / 3 and sw <= nyi / 3
+                rows.append({"figure": "8", "reading": c, "setup": f"{name}, {at} steps",
+                             "measured": {"cross": f"{cw} cells / {cf}", "stream": f"{sw} cells / {sf}"},
+                             "claims": {"lattice": bool(ok)}})
+    return rows
+
+
+FIGURES = {"2": _fig2, "4": _fig4, "7": _fig7, "8": _fig8}
+
+
+def _r(v, nd=3):
+    return None if v is None else round(float(v), nd)
+
+
+def _ok(v, f) -> bool:
+    return bool(v is not None and f(v))
+
+
+# ----------------------------------------------------------------------------- the matrix
+
+def reading_matrix(*, fast: bool = False, figures=None, workers: int | None = None) -> dict:
+    """Run the matrix; returns ``{"rows": [...], "missing": [...], "elapsed_s": ..., ...}``.
+    ``workers``: processes of the local pool (default 2; 0, the fast default: serial)."""
+    have, missing = available()
+    workers = (0 if fast else 2) if workers is None else workers
+    t0 = time.perf_counter()
+    rows, timing = [], {}
+    for fig in figures or FIGURES:
+        t1 = time.perf_counter()
+        rows += FIGURES[fig](fast, have, workers)
+        timing[fig] = round(time.perf_counter() - t1, 1)
+    return {"rows": rows, "options": {k: list(v) for k, v in have.items()}, "missing": missing,
+            "fast": fast, "elapsed_s": round(time.perf_counter() - t0, 1), "elapsed_by_figure_s": timing,
+            "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
+
+
+def matrix_markdown(result: dict, *, command: str = "chuteflow reproduce --readings") -> str:
+    """The matrix as markdown: one table per figure, a row per reading (and set-up)."""
+    lines = [f"# Reading matrix (issue 11){' — fast, machinery test only' if result['fast'] else ''}", "",
+             f"`{command}`, {result['date']}, {result['elapsed_s']:.0f} s "
+             f"(per figure: {', '.join(f'Fig. {k} {v:.0f} s' for k, v in result['elapsed_by_figure_s'].items())}).",
+             "Options swept: " + ", ".join(f"`{k}` ({' / '.join(v)})" for k, v in result["options"].items()) + ".",
+             "Missing from this build (not run): " + (", ".join(f"`{k}`" for k in result["missing"]) or "none") + ".",
+             "Each cell: the measured number, and for each claim **yes** (holds) or no.", ""]
+    for fig in dict.fromkeys(r["figure"] for r in result["rows"]):
+        rows = [r for r in result["rows"] if r["figure"] == fig]
+        mkeys = list(dict.fromkeys(k for r in rows for k in r["measured"]))
+        ckeys = list(dict.fromkeys(k for r in rows for k in r["claims"]))
+        lines += [f"## Fig. {fig}", "", "| reading | set-up | " + " | ".join(mkeys) + " | " + " | ".join(ckeys) + " | held |",
+                  "|" + "---|" * (3 + len(mkeys) + len(ckeys))]
+        for r in rows:
+            held = sum(r["claims"].values())
+            lines.append(f"| {_label(r['reading'])} | {r['setup']} | "
+                         + " | ".join(str(r["measured"].get(k, "")) for k in mkeys) + " | "
+                         + " | ".join("**yes**" if r["claims"].get(k) else "no" for k in ckeys)
+                         + f" | {held}/{len(r['claims'])} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def write_matrix(result: dict, out: Path, *, command: str) -> dict[str, Path]:
+    from chuteflow.reproduction.report import _atomic_write
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    md, js = out / "readings.md", out / "readings.json"
+    _atomic_write(md, matrix_markdown(result, command=command) + "\n")
+    _atomic_write(js, json.dumps(result, indent=1, default=str) + "\n")
+    return {"readings.md": md, "readings.json": js}
