@@ -337,6 +337,110 @@ def _fig8(fast: bool, have: dict, workers: int) -> list[dict]:
 FIGURES = {"2": _fig2, "4": _fig4, "7": _fig7, "8": _fig8}
 
 
+# ----------------------------------------------------------------------------- the experiments that explain
+
+def _overrides(reading: dict) -> list[str]:
+    return [f"{k}={v}" for k, v in reading.items()]
+
+
+def lateral_slopes(depth, solid, h0: float) -> list[dict]:
+    """Row by row through the Fig. 4 deposit (the disturbed zone, deeper than 1.05 h0, from its
+    upstream edge on the centreline to the apex row): the steepest cross-stream surface slope of
+    the deposit's cells (the base is level across a row, so it is the depth's). A cell turns
+    sideways only if ``int(beta * v_x) != 0``, i.e. a lateral slope of at least the stall slope
+    ``nu/beta`` under the memory of Eq. (4)."""
+    from chuteflow.analysis.shocks import centreline_profile
+
+    prof = centreline_profile(depth, solid)
+    tip = int(prof.tip_y)
+    d = prof.depth[:tip]
+    k = tip
+    while k > 0 and d[k - 1] > 1.05 * h0:
+        k -= 1
+    out = []
+    for y in range(k, tip):
+        row, sol = depth[y], solid[y]
+        dep = (row > 1.05 * h0) & ~sol
+        grad = np.zeros_like(row)
+        both = ~sol[1:] & ~sol[:-1]
+        diff = np.where(both, np.abs(np.diff(row)), 0.0)
+        grad[1:] = np.maximum(grad[1:], diff)
+        grad[:-1] = np.maximum(grad[:-1], diff)
+        out.append({"row": y, "cells": int(dep.sum()), "max_lateral": float(grad[dep].max()) if dep.any() else 0.0})
+    return out
+
+
+def fig4_lateral(reading: dict, *, fast: bool) -> dict:
+    """The Fig. 4 limit-of-model experiment at phi 1.09 under ``reading``: the lateral slopes of
+    the deposit row by row against the slope a sideways hop needs."""
+    from chuteflow.reproduction.fig2_4 import _fig4_run, _h0
+
+    m, cls = _fig4_run("fig4", 1.09, fast=fast, overrides=_overrides(reading))
+    r = m.config.rules
+    rows = lateral_slopes(m.state.depth(), m.state.solid, _h0(m.config))
+    return {"reading": reading, "regime": cls["regime"], "standoff": cls["standoff"],
+            "nu_over_beta": r.nu / r.beta, "inv_beta": 1 / r.beta, "rows": rows,
+            "rows_reaching_nu_over_beta": sum(x["max_lateral"] >= r.nu / r.beta for x in rows),
+            "max_lateral": max((x["max_lateral"] for x in rows), default=0.0)}
+
+
+def _best(rows: list[dict], figure: str) -> dict:
+    """The reading of ``figure`` with the most claims held (the defaults on a tie)."""
+    cand = [r for r in rows if r["figure"] == figure]
+    return max(cand, key=lambda r: (sum(r["claims"].values()), -len(_label(r["reading"]))))
+
+
+def best_pictures(result: dict, out: Path, *, fast: bool) -> dict:
+    """One picture per figure of its best reading (most claims held), written into ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from chuteflow.config import load_config
+    from chuteflow.model import Model
+    from chuteflow.plotting import depth_map, save_figure
+    from chuteflow.reproduction.fig2_4 import _fig4_run, _h0
+    from chuteflow.reproduction.fig5_8 import _surface_image
+
+    out = Path(out)
+    images = {}
+    figs = {r["figure"] for r in result["rows"]}
+    if "4" in figs:
+        best = _best(result["rows"], "4")
+        fig, axs = plt.subplots(1, 2, figsize=(10.4, 4.6))
+        for ax, name in zip(axs, ("fig4", "fig4_pyramid")):
+            m, cls = _fig4_run(name, 1.09, fast=fast, overrides=_overrides(best["reading"]))
+            h0 = _h0(m.config)
+            depth_map(ax, m.state.depth(), solid=m.state.solid, vmin=0, vmax=3 * h0, contours=[1.05 * h0, 2 * h0],
+                      title=f"{name}, phi 1.09, {_label(best['reading'])}: {cls['regime']} ({cls['standoff']:.0f})\n"
+                            "depth, contours 1.05 and 2 x inlet depth")
+        images["4"] = str(save_figure(fig, out / "readings_fig4_best.png", dpi=80))
+        plt.close(fig)
+    if "7" in figs:
+        best = _best(result["rows"], "7")
+        ov = (["grid.nx=40", "grid.ny=60", "initial.notch_length=8", "run.steps=600",
+               "run.output_steps=[200, 400, 600]"] if fast else ["grid.nx=100"]) + _overrides(best["reading"])
+        m = Model(load_config("fig7", overrides=ov))
+        panels = []
+        for s in sorted(m.config.run.output_steps):
+            m.step(s - m.state.step)
+            panels.append((f"{s} steps", m.state.depth()[:, : m.config.grid.nx // 4]))
+        images["7"] = str(_surface_image(out / "readings_fig7_best.png", panels, vert_exag=4.0,
+                                         suptitle=f"Fig. 7 set-up, {_label(best['reading'])}: near the left wall"))
+    if "8" in figs:
+        best = _best(result["rows"], "8")
+        setup, _, steps = best["setup"].rpartition(", ")
+        ov = FIG8_SETUPS.get(setup, []) + [f"run.steps={int(steps.split()[0])}"] + \
+            (["grid.nx=40", "grid.ny=40"] if fast else []) + _overrides(best["reading"])
+        m = Model(load_config("fig8", overrides=ov))
+        m.step(m.config.run.steps)
+        d = m.state.depth()
+        images["8"] = str(_surface_image(out / "readings_fig8_best.png", [("depth (relief)", d)], view3d=("depth", d),
+                                         vert_exag=2.0, suptitle=f"Fig. 8, {best['setup']}, {_label(best['reading'])}"))
+    return images
+
+
 def _r(v, nd=3):
     return None if v is None else round(float(v), nd)
 
@@ -358,7 +462,13 @@ def reading_matrix(*, fast: bool = False, figures=None, workers: int | None = No
         t1 = time.perf_counter()
         rows += FIGURES[fig](fast, have, workers)
         timing[fig] = round(time.perf_counter() - t1, 1)
-    return {"rows": rows, "options": {k: list(v) for k, v in have.items()}, "missing": missing,
+    why = {}
+    if "4" in (figures or FIGURES):
+        why["fig4_lateral"] = [fig4_lateral({}, fast=fast)]
+        best = _best(rows, "4")["reading"]
+        if _label(best) != "defaults":
+            why["fig4_lateral"].append(fig4_lateral(best, fast=fast))
+    return {"rows": rows, "why": why, "options": {k: list(v) for k, v in have.items()}, "missing": missing,
             "fast": fast, "elapsed_s": round(time.perf_counter() - t0, 1), "elapsed_by_figure_s": timing,
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
 
@@ -384,6 +494,20 @@ def matrix_markdown(result: dict, *, command: str = "chuteflow reproduce --readi
                          + " | ".join("**yes**" if r["claims"].get(k) else "no" for k in ckeys)
                          + f" | {held}/{len(r['claims'])} |")
         lines.append("")
+    for e in result.get("why", {}).get("fig4_lateral", []):
+        lines += [f"## Fig. 4: lateral slope on the deposit, row by row ({_label(e['reading'])}, phi 1.09)", "",
+                  f"Regime {e['regime']} (standoff {e['standoff']:.0f}); a sideways hop needs a lateral slope of "
+                  f"nu/beta = {e['nu_over_beta']:.3f} (1/beta = {e['inv_beta']:.3f}); "
+                  f"{e['rows_reaching_nu_over_beta']} of {len(e['rows'])} deposit rows reach it, the steepest "
+                  f"lateral slope is {e['max_lateral']:.3f} h.u./cell.", "",
+                  "| row | deposit cells | steepest lateral slope | / (nu/beta) |", "|---|---|---|---|"]
+        step = max(1, len(e["rows"]) // 12)
+        for x in e["rows"][::step]:
+            lines.append(f"| {x['row']} | {x['cells']} | {x['max_lateral']:.3f} | {x['max_lateral'] / e['nu_over_beta']:.2f} |")
+        lines.append("")
+    if result.get("images"):
+        lines += ["## Pictures of the best reading per figure", ""]
+        lines += [f"* Fig. {k}: `{Path(v).name}`" for k, v in result["images"].items()]
     return "\n".join(lines)
 
 
@@ -393,6 +517,10 @@ def write_matrix(result: dict, out: Path, *, command: str) -> dict[str, Path]:
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     md, js = out / "readings.md", out / "readings.json"
+    try:
+        result["images"] = best_pictures(result, out, fast=bool(result["fast"]))
+    except Exception as exc:  # pictures are a courtesy; the matrix does not depend on them
+        result["images_error"] = f"{type(exc).__name__}: {exc}"
     _atomic_write(md, matrix_markdown(result, command=command) + "\n")
     _atomic_write(js, json.dumps(result, indent=1, default=str) + "\n")
     return {"readings.md": md, "readings.json": js}
