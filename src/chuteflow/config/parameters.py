@@ -75,6 +75,26 @@ class Memory(str, Enum):
     raw = "raw"
 
 
+class Update(str, Enum):
+    synchronous = "synchronous"
+    sequential = "sequential"
+
+
+class InflowRule(str, Enum):
+    ghost = "ghost"
+    held = "held"
+
+
+class NoFluxRule(str, Enum):
+    toward = "toward"
+    transverse = "transverse"
+
+
+class StressFreeRule(str, Enum):
+    centre = "centre"
+    face = "face"
+
+
 class Incline(str, Enum):
     base = "base"
     body_force = "body_force"
@@ -104,6 +124,7 @@ class RulesConfig(_Section):
     phi: float = _p(0.0, "chute inclination / measured stall inclination (2.6); > 0 sets base_slope (or g0) from the stall protocol", "1", ge=0.0, le=100.0)
     incline: Incline = _p(Incline.base, "what phi sets: the tilt of the 'base' or the 'body_force' g0", "")
     memory: Memory = _p(Memory.corrected, "what Eq. (4)'s 'slope from the previous time step' is: the 'corrected' v of the last step (stall slope nu/beta) or its 'raw' slope g, before the memory term (stall slope 1/(beta (2 - nu)))", "")
+    update: Update = _p(Update.synchronous, "order of the updates in a step: 'synchronous' (every transfer from the heights at the start of the step) or 'sequential' (in place, in scan order: each cell sees the transfers of the cells before it; runs on one thread)", "")
     stop_rule: StopRule = _p(StopRule.axis, "when a cell stops, Eq. (3) against section 2's text: 'axis' (it moves nothing while int(beta*v) is 0 on both axes) or 'total' (it still moves one cell along its larger component while hop(beta*(|v_x|+|v_y|)) >= 1: the total slope below 1/beta stops it)", "")
     wall_friction: float = _p(0.0, "amount subtracted from the streamwise slope at 'wall_friction' wall cells (2.3)", "h.u./cell", ge=0.0, le=1.0e4)
     phi_reference: PhiReference = _p(PhiReference.stall, "what phi is relative to: the 'stall' inclination measured by the stopping protocol (2.6), or the paper's angle of 'repose' 1/beta (section 2)", "")
@@ -123,6 +144,9 @@ class BoundaryConfig(_Section):
     inflow_gradient: float = _p(10.0, "slope from the inlet ghost row down to row 0, for top = 'inflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
     inflow_depth: float = _p(10.0, "material depth held in the inlet ghost row above its (extrapolated) base, for top = 'inflow_depth'", "h.u.", ge=0.0, le=1.0e6)
     inflow_height: float = _p(10.0, "surface height of the inlet ghost row above the base of row 0, for top = 'inflow_height'", "h.u.", ge=-1.0e6, le=1.0e6)
+    inflow_rule: InflowRule = _p(InflowRule.ghost, "how the inlet feeds (top = 'inflow_depth' or 'inflow_height'): the 'ghost' row above row 0 emits by the rules, or row 0 is 'held' at that depth/height at the start of each step (what that adds, or takes, is counted as inflow)", "")
+    no_flux_rule: NoFluxRule = _p(NoFluxRule.toward, "reading of 'fixing gradients transverse to a wall to be zero' at no_flux, wall_friction and no_slip edges: 'toward' (the ghost beyond the edge at the edge cell's own height: no drop toward the wall, the cell may still flow away from it) or 'transverse' (the edge cell's whole component across the edge, slope and velocity, is zero: no flow toward or away)", "")
+    stress_free_rule: StressFreeRule = _p(StressFreeRule.centre, "where a stress_free edge reflects: about the 'centre' of the edge cell (ghost = the cell one inside, a hop to -1 lands on 1) or about its outer 'face' (ghost = the edge cell itself, a hop to -1 lands on 0)", "")
     no_slip_rule: NoSlipRule = _p(NoSlipRule.no_memory, "reading of 'no slip' at no_slip wall cells: 'no_memory' (they answer only the current slope, without viscous memory) or 'zero' streamwise velocity", "")
     outflow_gradient: float = _p(10.0, "slope from the last row down to the outlet ghost row, for bottom = 'outflow_gradient'", "h.u./cell", ge=0.0, le=1.0e4)
 
@@ -144,6 +168,9 @@ class BoundaryConfig(_Section):
             if kind in other:
                 where = "bottom" if edge == "top" else "top"
                 raise ValueError(f"boundary.{edge} = '{kind.value}': this kind is allowed only on the {where} edge")
+        if self.inflow_rule is InflowRule.held and self.top not in (BoundaryKind.inflow_depth, BoundaryKind.inflow_height):
+            raise ValueError(f"boundary.inflow_rule = 'held' holds row 0 at a depth or a height: boundary.top must be "
+                             f"'inflow_depth' or 'inflow_height', not '{self.top.value}'")
         return self
 
 
@@ -223,6 +250,13 @@ class Config(_Section):
     run: RunConfig = RunConfig()
     name: str = Field("custom", description="name of the configuration or scenario")
     description: str = Field("", description="free text describing the configuration")
+
+    @model_validator(mode="after")
+    def _check_update(self):
+        if self.rules.update is Update.sequential and self.run.threads > 1:
+            raise ValueError(f"rules.update = 'sequential' runs on one thread: run.threads = {self.run.threads} "
+                             "is not allowed with it (use 0 or 1)")
+        return self
 
     def to_dict(self) -> dict:
         return self.model_dump(mode="json")

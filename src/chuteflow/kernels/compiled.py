@@ -54,7 +54,7 @@ from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_INFLOW_Q, I_LEFT,
     I_OUTFLOW_Q, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_STALL_RESET, I_TOP,
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
-    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW,
+    I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD, I_NO_FLUX_TRANSVERSE, STRESS_FREE_FACE,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -241,6 +241,13 @@ def _map(t, n, lo, hi):
                     return t if t < n else p - t
                 t = -t
                 continue
+            if lo == STRESS_FREE_FACE:  # about the edge cell's outer face: -1 lands on 0
+                if hi == STRESS_FREE_FACE:
+                    p = 2 * n
+                    t = t % p
+                    return t if t < n else p - 1 - t
+                t = -1 - t
+                continue
             return 0
         if hi == PERIODIC:
             return t % n
@@ -252,6 +259,13 @@ def _map(t, n, lo, hi):
                 t = t % p
                 return t if t < n else p - t
             t = 2 * (n - 1) - t
+            continue
+        if hi == STRESS_FREE_FACE:
+            if lo == STRESS_FREE_FACE:
+                p = 2 * n
+                t = t % p
+                return t if t < n else p - 1 - t
+            t = 2 * n - 1 - t
             continue
         return n - 1
 
@@ -323,6 +337,12 @@ def _seen(Z, B, solid, jn, i_n, zc, bc, mode):
         if mode == SOLID_SEEN_CONTINUE:
             return B[jn, i_n] + (zc - bc)
     return Z[jn, i_n]
+
+
+@njit(**_OPTS)
+def _is_wall(kind):
+    """The edge kinds that are no-flux walls (no_flux, and wall_friction and no_slip, which add to it)."""
+    return kind == NO_FLUX or kind == WALL_FRICTION or kind == NO_SLIP
 
 
 @njit(**_OPTS)
@@ -452,6 +472,13 @@ def _cell(j, i, Z, B, solid, vx, vy, step, fp, ip):
     wy = gy + keep * vy[j, i]
     if (i == 0 and left == NO_SLIP) or (i == nx - 1 and right == NO_SLIP):
         wy = 0.0 if ip[I_NO_SLIP_RULE] == NO_SLIP_ZERO else gy
+    if ip[I_NO_FLUX_TRANSVERSE] != 0:  # no slope and no motion across a wall at its edge cells
+        if (i == 0 and _is_wall(left)) or (i == nx - 1 and _is_wall(right)):
+            gx = 0.0
+            wx = 0.0
+        if (j == 0 and top == NO_FLUX) or (j == ny - 1 and bottom == NO_FLUX):
+            gy = 0.0
+            wy = 0.0
     # --- transfer (Eqs. 2-3)
     amount, kx, ky = _transfer(wx, wy, zc - B[j, i], alpha, beta, rounding)
     if amount == 0 and ip[I_STOP_TOTAL] != 0 and _hop(beta * wx, rounding) == 0 and _hop(beta * wy, rounding) == 0:
@@ -899,13 +926,29 @@ def _band(j0, j1, Z, B, solid, vx, vy, solidcum, ring, H, S, touched, qb, kxb, k
 
 
 @njit(**_OPTS)
+def _hold_row(Z, B, solid, q):
+    """``boundary.inflow_rule = held``: the open cells of row 0 set to ``B + q`` (not below the
+    base); returns what that added (negative where it took material away)."""
+    added = 0
+    for i in range(Z.shape[1]):
+        if not solid[0, i]:
+            t = B[0, i] + q if q > 0 else B[0, i]
+            added += t - Z[0, i]
+            Z[0, i] = t
+    return added
+
+
+@njit(**_OPTS)
 def _inlet(Z, B, solid, vin, fp, ip, qin, tin):
-    """The inlet ghost row: emits from the heights at the start of the step (targets recorded)."""
+    """The inlet ghost row: emits from the heights at the start of the step (targets recorded).
+    With ``inflow_rule = held`` it holds row 0 instead and emits nothing."""
     ny, nx = Z.shape
     top = ip[I_TOP]
     total = 0
     if not (top == INFLOW_GRADIENT or top == INFLOW_DEPTH or top == INFLOW_HEIGHT):
         return 0
+    if ip[I_INFLOW_HELD] != 0:
+        return _hold_row(Z, B, solid, ip[I_INFLOW_Q])
     alpha, beta, keep, body = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_BODY]
     rounding = ip[I_ROUNDING]
     for i in range(nx):
@@ -1063,6 +1106,46 @@ def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solid
     return inflow, out
 
 
+@njit(**_ENTRY_OPTS)
+def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, want, dq, dkx, dky):
+    """``rules.update = sequential``: each step the inlet ghost row, then every cell in scan
+    order by the full rule (:func:`_cell`), reading the heights as the cells before it left them;
+    each transfer is applied at once. One thread: the order is the rule."""
+    ny, nx = Z.shape
+    zf = Z.reshape(-1)
+    left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
+    inflow = 0
+    out = 0
+    for s in range(nsteps):
+        step = step0 + s
+        last = want and s == nsteps - 1
+        # a column of the ghost row reads and feeds only its own column: emitting all of them
+        # and then applying them is the same as applying each at once
+        inflow += _inlet(Z, B, solid, vin, fp, ip, qin, tin)
+        for i in range(nx):
+            if qin[i] != 0:
+                if tin[i] >= 0:
+                    zf[tin[i]] += qin[i]
+                else:
+                    out += qin[i]
+                qin[i] = 0
+        for j in range(ny):
+            for i in range(nx):
+                a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
+                if last:
+                    dq[j, i] = a
+                    dkx[j, i] = kx
+                    dky[j, i] = ky
+                if a > 0:
+                    zf[j * nx + i] -= a
+                    t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step)
+                    if t < 0:
+                        out += a
+                    else:
+                        zf[t] += a
+    return inflow, out
+
+
 #: grids smaller than this run on one thread (results are the same on any number)
 PARALLEL_MIN_CELLS = 1 << 12
 
@@ -1094,6 +1177,23 @@ def held_bytes(ny: int, nx: int, nbands: int, window: int = _WINDOWS[0]) -> int:
     return nbands * per_band + 8 * (ny + 1) + 2 * nx * 8
 
 
+def _advance_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, diag):
+    ny, nx = Z.shape
+    want = diag is not None
+    shape = (ny, nx) if want else (1, 1)
+    dq = np.zeros(shape, dtype=np.int64)
+    dkx = np.zeros(shape, dtype=np.int32)
+    dky = np.zeros(shape, dtype=np.int32)
+    inflow, out = _run_sequential(Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip,
+                                  np.zeros(nx, dtype=np.int64), np.full(nx, -1, dtype=np.int64), want, dq, dkx, dky)
+    last_layout.update(bands=1, window=0, workers=1, held_bytes=2 * nx * 8, spilled=0)
+    if want:
+        diag["moved"] = dq
+        diag["hop_x"] = dkx
+        diag["hop_y"] = dky
+    return int(inflow), int(out)
+
+
 def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, diag=None,
             window=None, bands=None):
     """Advance the state arrays in place by ``nsteps`` steps; returns (inflow, outflow).
@@ -1109,6 +1209,8 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
     ny, nx = Z.shape
     want = diag is not None
     shape = (ny, nx)
+    if ip[I_SEQUENTIAL] != 0:
+        return _advance_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, diag)
     L = int(window) if window is not None else _window_for.get(shape, _WINDOWS[0])
     L = max(1, L)
     W = 1 << (2 * L).bit_length()  # smallest power of two >= 2L + 1
