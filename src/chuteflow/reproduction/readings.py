@@ -33,7 +33,14 @@ OPTIONS = {
     "rules.phi_reference": ("stall", "repose"),
     "boundary.inflow_rule": ("ghost", "held"),
     "rules.update": ("synchronous", "sequential"),
+    "boundary.no_flux_rule": ("toward", "transverse"),
+    "boundary.stress_free_rule": ("centre", "face"),
 }
+#: options that cannot change a figure (no edge of that kind in its presets): not run there
+NOT_APPLICABLE = {"2": ("boundary.no_flux_rule", "boundary.stress_free_rule", "rules.memory", "rules.phi_reference",
+                        "boundary.inflow_rule"),
+                  "4": ("boundary.stress_free_rule",), "7": ("boundary.stress_free_rule",),
+                  "8": ("boundary.stress_free_rule",)}
 #: the options whose product is swept on Figs. 4 and 7 (they can interact); the rest one at a time
 INTERACTING = ("rules.stop_rule", "rules.memory", "rules.phi_reference", "boundary.inflow_rule")
 
@@ -62,25 +69,30 @@ def _cells(have: dict, interacting: tuple[str, ...]) -> list[dict]:
     return cells
 
 
+def _applicable(have: dict, figure: str) -> dict:
+    return {k: v for k, v in have.items() if k not in NOT_APPLICABLE.get(figure, ())}
+
+
 def _label(reading: dict) -> str:
     parts = [f"{k.split('.')[1]}={v}" for k, v in reading.items() if v != OPTIONS[k][0]]
     return ", ".join(parts) or "defaults"
 
 
 def _sweep_cells(preset: str, cells: list[dict], *, extra_vary: dict | None = None, overrides=(),
-                 measures, workers: int):
-    # workers = 0: the serial executor (no pool to start: the fast matrix)
-    """One sweep per distinct set of varied keys (``cells`` share keys in groups); yields
-    ``(reading, extra_values, point)`` for every point."""
+                 measures, workers: int, setup=None):
+    """One sweep per distinct set of varied keys (``cells`` share keys in groups) and set-up
+    (``setup(reading)``: extra overrides a reading needs); yields ``(reading, extra_values,
+    point)`` for every point. ``workers`` = 0: the serial executor (no pool to start)."""
     from chuteflow.sweeps import sweep
 
     groups: dict[tuple, list[dict]] = {}
     for c in cells:
-        groups.setdefault(tuple(c), []).append(c)
-    for keys, group in groups.items():
+        extra = tuple(setup(c)) if setup else ()
+        groups.setdefault((tuple(c), extra), []).append(c)
+    for (keys, extra), group in groups.items():
         vary = {k: sorted({c[k] for c in group}, key=OPTIONS[k].index) for k in keys}
         vary.update(extra_vary or {})
-        ds = sweep(preset, vary=vary, overrides=list(overrides), measures=measures,
+        ds = sweep(preset, vary=vary, overrides=list(overrides) + list(extra), measures=measures,
                    executor="local" if workers else "serial", workers=workers or None, progress=False)
         evals = list(extra_vary.values()) if extra_vary else []
         for c in group:
@@ -192,8 +204,7 @@ def _fig8_mid(run) -> str:
 def _fig2(fast: bool, have: dict, workers: int) -> list[dict]:
     # nu = 1 in Fig. 2: the memory readings coincide and there is no phi; the stop rule and the
     # update order are what can change the relaxed surface
-    keys = [k for k in ("rules.stop_rule", "rules.update") if k in have]
-    cells = _cells({k: have[k] for k in keys}, ("rules.stop_rule",))
+    cells = _cells(_applicable(have, "2"), ("rules.stop_rule",))
     ov = [f"run.steps={600 if fast else 3000}"]
     ms = [Measure("axis_cutoff", _fig2_axis), Measure("total_cutoff", _fig2_total),
           Measure("low_fraction", _fig2_low), Measure("low_at_extremes", _fig2_low_extreme)]
@@ -214,7 +225,7 @@ def _fig2(fast: bool, have: dict, workers: int) -> list[dict]:
 def _fig4(fast: bool, have: dict, workers: int) -> list[dict]:
     from chuteflow.reproduction.fig2_4 import _MOVING_RECORD, REGIMES4, _sweep_regime, _sweep_standoff, _thresholds
 
-    cells = _cells(have, INTERACTING)
+    cells = _cells(_applicable(have, "4"), INTERACTING)
     if fast:
         ov = ["grid.nx=60", "grid.ny=60", "obstacle.length=12", "obstacle.width=9", "run.steps=800"]
         phis = [1.04, 1.09, 1.16]
@@ -263,11 +274,20 @@ def _base_slope(run) -> float:
     return float(run.model.config.rules.base_slope)
 
 
+def _fig7_inlet(reading: dict) -> list[str]:
+    """The Fig. 6-7 inlet ("a constant height of 10" over a bed 50 deep) is read as a head of 10
+    above row 0's surface (``inflow_gradient``); held, it is row 0 kept 10 above the bed: a
+    height of 60 above its base."""
+    if reading.get("boundary.inflow_rule") == "held":
+        return ["boundary.top=inflow_height", "boundary.inflow_height=60"]
+    return []
+
+
 def _fig7(fast: bool, have: dict, workers: int) -> list[dict]:
     from chuteflow.config import load_config
     from chuteflow.reproduction.fig5_8 import PAPER_ANGLES, THRESHOLDS
 
-    cells = _cells(have, INTERACTING)
+    cells = _cells(_applicable(have, "7"), INTERACTING)
     if fast:
         ov = ["grid.nx=40", "grid.ny=60", "initial.notch_length=8", "run.steps=600", "run.output_steps=[200, 400, 600]"]
         cells = cells[:2]
@@ -277,7 +297,7 @@ def _fig7(fast: bool, have: dict, workers: int) -> list[dict]:
     ms = [Measure("chevrons", _fig7_series, kind="str", record=_chevron_record(cfg))]
     rows = []
     tol = THRESHOLDS["angle_tolerance_deg"]
-    for c, _, pt in _sweep_cells("fig7", cells, overrides=ov, measures=ms, workers=workers):
+    for c, _, pt in _sweep_cells("fig7", cells, overrides=ov, measures=ms, workers=workers, setup=_fig7_inlet):
         raw = _value(pt, "chevrons")
         series = json.loads(raw) if raw else []
         found = bool(series) and all(s is not None for s in series)
@@ -308,7 +328,7 @@ FIG8_SETUPS = {
 def _fig8(fast: bool, have: dict, workers: int) -> list[dict]:
     from chuteflow.reproduction.fig5_8 import THRESHOLDS
 
-    cells = _cells({k: v for k, v in have.items() if k != "rules.update"}, INTERACTING)
+    cells = _cells(_applicable(have, "8"), INTERACTING)
     steps = (300, 600) if fast else (2000, 5000)
     base = [f"run.steps={steps[1]}", f"run.output_steps=[{steps[0]}]"] + (["grid.nx=40", "grid.ny=40"] if fast else [])
     setups = dict(list(FIG8_SETUPS.items())[:1]) if fast else FIG8_SETUPS
@@ -319,7 +339,8 @@ def _fig8(fast: bool, have: dict, workers: int) -> list[dict]:
     for name, extra in setups.items():
         ms = [Measure("lattice_end", _fig8_lattice, kind="str"),
               Measure("lattice_mid", _fig8_mid, kind="str", record=Record(last=steps[1] - steps[0], every=None))]
-        for c, _, pt in _sweep_cells("fig8", cells, overrides=base + extra, measures=ms, workers=workers):
+        for c, _, pt in _sweep_cells("fig8", cells, overrides=base + extra, measures=ms, workers=workers,
+                                     setup=_fig7_inlet):
             for tag, at in (("lattice_mid", steps[0]), ("lattice_end", steps[1])):
                 raw = _value(pt, tag)
                 if not raw:
@@ -420,7 +441,8 @@ def best_pictures(result: dict, out: Path, *, fast: bool) -> dict:
     if "7" in figs:
         best = _best(result["rows"], "7")
         ov = (["grid.nx=40", "grid.ny=60", "initial.notch_length=8", "run.steps=600",
-               "run.output_steps=[200, 400, 600]"] if fast else ["grid.nx=100"]) + _overrides(best["reading"])
+               "run.output_steps=[200, 400, 600]"] if fast else ["grid.nx=100"]) + _overrides(best["reading"]) \
+            + _fig7_inlet(best["reading"])
         m = Model(load_config("fig7", overrides=ov))
         panels = []
         for s in sorted(m.config.run.output_steps):
@@ -432,7 +454,7 @@ def best_pictures(result: dict, out: Path, *, fast: bool) -> dict:
         best = _best(result["rows"], "8")
         setup, _, steps = best["setup"].rpartition(", ")
         ov = FIG8_SETUPS.get(setup, []) + [f"run.steps={int(steps.split()[0])}"] + \
-            (["grid.nx=40", "grid.ny=40"] if fast else []) + _overrides(best["reading"])
+            (["grid.nx=40", "grid.ny=40"] if fast else []) + _overrides(best["reading"]) + _fig7_inlet(best["reading"])
         m = Model(load_config("fig8", overrides=ov))
         m.step(m.config.run.steps)
         d = m.state.depth()
@@ -480,6 +502,9 @@ def matrix_markdown(result: dict, *, command: str = "chuteflow reproduce --readi
              f"(per figure: {', '.join(f'Fig. {k} {v:.0f} s' for k, v in result['elapsed_by_figure_s'].items())}).",
              "Options swept: " + ", ".join(f"`{k}` ({' / '.join(v)})" for k, v in result["options"].items()) + ".",
              "Missing from this build (not run): " + (", ".join(f"`{k}`" for k in result["missing"]) or "none") + ".",
+             "Not run where they cannot act: " + "; ".join(
+                 f"Fig. {f}: " + ", ".join(f"`{k}`" for k in ks) for f, ks in NOT_APPLICABLE.items()) + " (Fig. 2 has "
+             "nu = 1, no phi, no inlet and periodic edges; no preset of Figs. 4, 7, 8 has a stress_free edge).",
              "Each cell: the measured number, and for each claim **yes** (holds) or no.", ""]
     for fig in dict.fromkeys(r["figure"] for r in result["rows"]):
         rows = [r for r in result["rows"] if r["figure"] == fig]
