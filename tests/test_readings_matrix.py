@@ -33,7 +33,8 @@ def test_fast_matrix_cells(fast_matrix):
 def test_fig2_text_claim_decided_by_the_stop_rule(fast_matrix):
     if "rules.stop_rule" not in fast_matrix["options"]:
         pytest.skip("rules.stop_rule is not in this build")
-    fig2 = {r["reading"]["rules.stop_rule"]: r for r in fast_matrix["rows"] if r["figure"] == "2"}
+    fig2 = {r["reading"]["rules.stop_rule"]: r for r in fast_matrix["rows"]
+            if r["figure"] == "2" and "rules.stop_rule" in r["reading"]}
     text = "total slope below 1/beta (text)"
     assert fig2["axis"]["claims"][text] is False       # measured ~1.96/beta
     assert fig2["total"]["claims"][text] is True       # measured ~1.0/beta

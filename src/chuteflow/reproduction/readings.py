@@ -405,6 +405,26 @@ def fig4_lateral(reading: dict, *, fast: bool) -> dict:
             "max_lateral": max((x["max_lateral"] for x in rows), default=0.0)}
 
 
+def fig7_phi(reading: dict, *, fast: bool, workers: int) -> list[dict]:
+    """The closest reproduction of Fig. 7 (never counted as holding: the caption says phi 1.01):
+    the same chute at higher phi under ``reading``, the most prominent chevron line at the
+    caption's snapshots, to find the phi at which a falling Lambda angle appears."""
+    from chuteflow.config import load_config
+
+    ov = (["grid.nx=40", "grid.ny=60", "initial.notch_length=8", "run.steps=600", "run.output_steps=[200, 400, 600]"]
+          if fast else ["grid.nx=100"])
+    phis = [1.01, 1.03] if fast else [1.01, 1.02, 1.03, 1.04, 1.05]
+    ms = [Measure("chevrons", _fig7_series, kind="str", record=_chevron_record(load_config("fig7", overrides=ov)))]
+    out = []
+    for c, extra, pt in _sweep_cells("fig7", [reading], extra_vary={"rules.phi": phis}, overrides=ov, measures=ms,
+                                     workers=workers, setup=_fig7_inlet):
+        series = json.loads(_value(pt, "chevrons") or "[]")
+        found = bool(series) and all(x is not None for x in series)
+        falls = found and all(x[2] for x in series) and all(a[0] > b[0] for a, b in zip(series, series[1:]))
+        out.append({"reading": c, "phi": extra["rules.phi"], "series": series, "lambda_angle_falls": bool(falls)})
+    return out
+
+
 def _best(rows: list[dict], figure: str) -> dict:
     """The reading of ``figure`` with the most claims held (the defaults on a tie)."""
     cand = [r for r in rows if r["figure"] == figure]
@@ -490,6 +510,11 @@ def reading_matrix(*, fast: bool = False, figures=None, workers: int | None = No
         best = _best(rows, "4")["reading"]
         if _label(best) != "defaults":
             why["fig4_lateral"].append(fig4_lateral(best, fast=fast))
+    if "7" in (figures or FIGURES):
+        best = _best(rows, "7")["reading"]
+        why["fig7_phi"] = fig7_phi(best if _label(best) != "defaults" else {k: v[0] for k, v in have.items()
+                                                                             if k in INTERACTING},
+                                   fast=fast, workers=workers)
     return {"rows": rows, "why": why, "options": {k: list(v) for k, v in have.items()}, "missing": missing,
             "fast": fast, "elapsed_s": round(time.perf_counter() - t0, 1), "elapsed_by_figure_s": timing,
             "date": time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())}
@@ -529,6 +554,16 @@ def matrix_markdown(result: dict, *, command: str = "chuteflow reproduce --readi
         step = max(1, len(e["rows"]) // 12)
         for x in e["rows"][::step]:
             lines.append(f"| {x['row']} | {x['cells']} | {x['max_lateral']:.3f} | {x['max_lateral'] / e['nu_over_beta']:.2f} |")
+        lines.append("")
+    if result.get("why", {}).get("fig7_phi"):
+        e = result["why"]["fig7_phi"]
+        lines += [f"## Fig. 7: the closest reproduction, beyond the caption's phi 1.01 ({_label(e[0]['reading'])})", "",
+                  "Not counted as holding: the caption says phi 1.01. The most prominent line (angle deg, L = Lambda, "
+                  "V = V-leaning; distance cells) at the caption's snapshots.", "",
+                  "| phi | snapshots | Lambda angle falls |", "|---|---|---|"]
+        for x in e:
+            snap = " / ".join(f"{v[0]:.2f}{'L' if v[2] else 'V'} ({v[1]:.1f})" if v else "-" for v in x["series"])
+            lines.append(f"| {x['phi']} | {snap} | {'yes' if x['lambda_angle_falls'] else 'no'} |")
         lines.append("")
     if result.get("images"):
         lines += ["## Pictures of the best reading per figure", ""]
