@@ -57,7 +57,8 @@ def reproduce(
                 raise ChuteflowError(f"the reading matrix covers figures {', '.join(FIGURES)}, not '{f}'")
         if overrides:
             raise ChuteflowError("--readings runs the presets' readings; it takes no --set")
-        result = reading_matrix(fast=fast, figures=chosen or None)
+        # the sweep stores stay in the report folder: a second run resumes what is there
+        result = reading_matrix(fast=fast, figures=chosen or None, store=out / "readings_sweeps")
         paths = write_matrix(result, out, command=_command())
         typer.echo(f"reading matrix: {len(result['rows'])} cells; {time.perf_counter() - t0:.1f} s")
         typer.echo(str(paths["readings.md"]))

@@ -15,6 +15,7 @@ folder; ``fast=True`` is the CI-sized machinery test (tiny grids, few cells).
 
 from __future__ import annotations
 
+import hashlib
 import itertools
 import json
 import math
@@ -78,6 +79,17 @@ def _label(reading: dict) -> str:
     return ", ".join(parts) or "defaults"
 
 
+#: folder of the sweep stores (None: temporary stores); a store that exists is resumed
+_STORES: list[Path | None] = [None]
+
+
+def _store(preset: str, vary: dict, overrides: list[str], measures) -> Path | None:
+    if _STORES[0] is None:
+        return None
+    key = json.dumps([preset, vary, overrides, [m.name for m in measures]], sort_keys=True, default=str)
+    return _STORES[0] / f"{preset}-{hashlib.sha1(key.encode()).hexdigest()[:12]}.zarr"
+
+
 def _sweep_cells(preset: str, cells: list[dict], *, extra_vary: dict | None = None, overrides=(),
                  measures, workers: int, setup=None):
     """One sweep per distinct set of varied keys (``cells`` share keys in groups) and set-up
@@ -92,7 +104,8 @@ def _sweep_cells(preset: str, cells: list[dict], *, extra_vary: dict | None = No
     for (keys, extra), group in groups.items():
         vary = {k: sorted({c[k] for c in group}, key=OPTIONS[k].index) for k in keys}
         vary.update(extra_vary or {})
-        ds = sweep(preset, vary=vary, overrides=list(overrides) + list(extra), measures=measures,
+        ov = list(overrides) + list(extra)
+        ds = sweep(preset, vary=vary, overrides=ov, measures=measures, out=_store(preset, vary, ov, measures),
                    executor="local" if workers else "serial", workers=workers or None, progress=False)
         evals = list(extra_vary.values()) if extra_vary else []
         for c in group:
@@ -493,10 +506,12 @@ def _ok(v, f) -> bool:
 
 # ----------------------------------------------------------------------------- the matrix
 
-def reading_matrix(*, fast: bool = False, figures=None, workers: int | None = None) -> dict:
+def reading_matrix(*, fast: bool = False, figures=None, workers: int | None = None, store: Path | None = None) -> dict:
     """Run the matrix; returns ``{"rows": [...], "missing": [...], "elapsed_s": ..., ...}``.
-    ``workers``: processes of the local pool (default 2; 0, the fast default: serial)."""
+    ``workers``: processes of the local pool (default 2; 0, the fast default: serial).
+    ``store``: a folder for the sweep stores (an interrupted matrix resumes from them)."""
     have, missing = available()
+    _STORES[0] = Path(store) if store is not None else None
     workers = (0 if fast else 2) if workers is None else workers
     t0 = time.perf_counter()
     rows, timing = [], {}
