@@ -205,7 +205,7 @@ def test_fig4_classifier_regimes():
         return d
 
     assert _front(flat, solid, h0, moving=1.0)["regime"] == "no_shock"
-    assert _front(flat, solid, h0, moving=0.1)["regime"] == "stalled"
+    assert _front(flat, solid, h0, moving=0.01)["regime"] == "stalled"
     assert _front(with_zone(2), solid, h0, moving=1.0)["regime"] == "attached"
     f = _front(with_zone(15), solid, h0, moving=1.0)
     assert (f["regime"], f["standoff"], f["front_y"]) == ("detached", 15.0, 25)
@@ -222,23 +222,37 @@ def test_fig4_classifier_regimes():
 
 def test_fig4_classifier_judges_motion_over_many_steps():
     """Intermittent flow (noise 3, phi 1.09, fast size): at any one step only ~10% of the upstream
-    cells move, but every one of them moves within 100 steps and material keeps entering. The
-    one-step judgement called this "stalled" (issue 11); the classifier now looks at the last
-    MOVING_WINDOW steps."""
+    cells move, but material keeps entering and passing. The one-step judgement (fewer than half
+    the cells moved in the last step) called this "stalled" (issue 11); the classifier now uses the
+    streamwise flux over the last MOVING_WINDOW steps."""
     from chuteflow.analysis.shocks import centreline_profile
-    from chuteflow.reproduction.fig2_4 import _FAST4, _fig4_run, _h0, _moving_fraction
+    from chuteflow.reproduction.fig2_4 import FLOW_THRESHOLD, _fig4_run, _h0
 
     m, r = _fig4_run("fig4", 1.09, fast=True, overrides=["rules.delta=3"])
     assert r["regime"] != "stalled"
-    assert r["moving_fraction"] > 0.9
+    assert r["upstream_flux"] > 2 * FLOW_THRESHOLD
     inflow0 = m.state.inflow
     diag = {}
     m.step(1, diagnostics=diag)
     d, sol = m.state.depth(), m.state.solid
-    one_step = _moving_fraction(diag["moved"] > 0, d, sol, _h0(m.config), int(centreline_profile(d, sol).tip_y))
-    assert one_step < 0.5  # what the old classifier looked at
+    tip = int(centreline_profile(d, sol).tip_y)
+    rows = slice(0, tip // 2)
+    und = ~sol[rows] & (d[rows] <= 1.05 * _h0(m.config))
+    assert (diag["moved"][rows][und] > 0).mean() < 0.5  # what the one-step classifier looked at
     m.step(99)
     assert m.state.inflow - inflow0 > 0
+
+
+def test_fig4_classifier_leaves_dry_cells_out():
+    """phi relative to 1/beta (base slope 15.6 at phi 1.09): the flow hops over rows and leaves
+    dry cells that never receive material; they hold nothing to move and do not make the flow
+    "stalled" (the first versions counted them)."""
+    from chuteflow.reproduction.fig2_4 import _fig4_run
+
+    m, r = _fig4_run("fig4", 1.09, fast=True, overrides=["rules.phi_reference=repose"])
+    assert (m.state.depth()[:20] == 0).mean() > 0.2  # the dry cells are there
+    assert m.state.outflow > 0
+    assert r["regime"] != "stalled"
 
 
 def test_fig4_fast(fig4_fast):

@@ -271,16 +271,22 @@ def _h0(cfg) -> float:
 
 
 #: steps over which the classifier judges whether the incoming flow moves: a flow of thin
-#: travelling waves moves only a fraction of the cells at any one step, but every cell within
-#: a wave period (issue 11: the one-step judgement called such flows "stalled")
+#: travelling waves moves only a fraction of the cells at any one step (issue 11: the one-step
+#: judgement called such flows "stalled")
 MOVING_WINDOW = 100
+#: the incoming flow "moves" when its mean streamwise flux exceeds this fraction of alpha/beta
+#: (the stall protocol's threshold, chuteflow.inclination)
+FLOW_THRESHOLD = 0.05
 
 
-def _moving_fraction(moved, depth, solid, h0: float, tip: int, rise: float = 0.05):
-    """Fraction of the undisturbed open cells (depth <= (1 + rise) h0) of the upstream half
-    (rows 0 .. tip/2) that moved material at least once in the last ``MOVING_WINDOW`` steps
-    (``moved``: the mask of those cells; None: not recorded)."""
-    if moved is None:
+def _upstream_flux(flux, depth, solid, h0: float, tip: int, alpha: float, beta: float, rise: float = 0.05):
+    """The mean streamwise mass flux ``flux`` (per cell and step, over the last ``MOVING_WINDOW``
+    steps) over the undisturbed open cells (depth <= (1 + rise) h0) of the upstream half (rows
+    0 .. tip/2), in units of ``alpha/beta`` (the flux of a layer at the angle of repose moving one
+    cell per step; the stall protocol calls a layer flowing above 0.05 of it). A flux, not a
+    count of moving cells: intermittent waves and a fast flow that hops over dry rows both carry
+    material though few cells move at one step. None: not recorded."""
+    if flux is None:
         return None
     rows = slice(0, max(tip // 2, 1))
     open_ = ~np.asarray(solid)[rows]
@@ -288,20 +294,22 @@ def _moving_fraction(moved, depth, solid, h0: float, tip: int, rise: float = 0.0
     sel = und if und.sum() >= 10 else open_
     if not sel.any():
         return None
-    return float(np.asarray(moved)[rows][sel].mean())
+    return float(np.asarray(flux)[rows][sel].mean() / (alpha / beta))
 
 
 def _step_watching(m, n: int, window: int = MOVING_WINDOW) -> np.ndarray:
-    """Advance ``m`` by ``n`` steps; the mask of the cells that moved material in any of the last
-    ``window`` of them."""
+    """Advance ``m`` by ``n`` steps; the mean streamwise mass flux (h.u. cells per cell and step)
+    over the last ``window`` of them."""
+    from chuteflow.kernels.fixedpoint import INV_SCALE
+
     w = min(window, n)
     m.step(n - w)
-    moved = np.zeros(m.state.shape, dtype=bool)
+    flux = np.zeros(m.state.shape)
     for _ in range(w):
         diag = {}
         m.step(1, diagnostics=diag)
-        moved |= diag["moved"] > 0
-    return moved
+        flux += diag["moved"] * diag["hop_y"] * INV_SCALE
+    return flux / max(w, 1)
 
 
 def _waves(d: np.ndarray, hyst: float) -> int:
@@ -322,7 +330,7 @@ def _waves(d: np.ndarray, hyst: float) -> int:
 
 
 def _front(depth, solid, h0: float, *, moving: float | None = None, rise: float = 0.05, inlet_margin: int = 2,
-           attached_max: float = 2.0, min_moving: float = 0.5) -> dict:
+           attached_max: float = 2.0, min_moving: float = FLOW_THRESHOLD) -> dict:
     """The Fig. 4 regime classifier (documented in docs/reproduction.md, "Fig. 4").
 
     On the column through the obstacle tip (``chuteflow.analysis.centreline_profile``) the
@@ -330,9 +338,9 @@ def _front(depth, solid, h0: float, *, moving: float | None = None, rise: float 
     ``(1 + rise) * h0``; its upstream edge is the shock (the paper: "the location where the bed
     depth increases abruptly"), ``standoff = tip_y - front``. Regimes, in this order:
 
-    * ``stalled``: the incoming flow does not move: fewer than ``min_moving`` of the undisturbed
-      cells of the upstream half moved material in the last ``MOVING_WINDOW`` steps (needs
-      ``moving``);
+    * ``stalled``: the incoming flow does not move: its mean streamwise flux over the last
+      ``MOVING_WINDOW`` steps (``moving``, in units of alpha/beta, :func:`_upstream_flux`) is
+      below ``min_moving`` (needs ``moving``);
     * ``no_shock``: flowing, and no zone deeper than ``(1 + rise) * h0`` touches the tip (standoff
       0): the flow reaches the tip undisturbed, or drawn down (shallower than h0, as under
       ``rules.solid_neighbour = surface`` with ``solid_landing = deflect``, where the obstacle face
@@ -367,7 +375,7 @@ def _front(depth, solid, h0: float, *, moving: float | None = None, rise: float 
     waves = _waves(d[k:], 0.05 * h0) if k < tip else 0
     return {"regime": regime, "front_y": k, "tip_y": tip, "standoff": standoff, "jump3": jump,
             "deposit_gradient": grad, "apex_depth": float(d[tip - 1]), "waves": waves,
-            "moving_fraction": None if moving is None else round(moving, 3)}
+            "upstream_flux": None if moving is None else round(moving, 3)}
 
 
 def _wake(depth, solid, h0: float) -> float:
@@ -384,14 +392,15 @@ def _wake(depth, solid, h0: float) -> float:
     return float(box.mean() / h0) if box.size else float("nan")
 
 
-def _classify_model(m, moved, *, prev=None) -> dict:
-    """Classify a model; ``moved``: the cells that moved in the last steps (:func:`_step_watching`)."""
+def _classify_model(m, flux, *, prev=None) -> dict:
+    """Classify a model; ``flux``: its streamwise flux over the last steps (:func:`_step_watching`)."""
     h0 = _h0(m.config)
     d, sol = m.state.depth(), m.state.solid
     from chuteflow.analysis.shocks import centreline_profile
 
     tip = int(centreline_profile(d, sol).tip_y)
-    out = _front(d, sol, h0, moving=_moving_fraction(moved, d, sol, h0, tip))
+    r = m.config.rules
+    out = _front(d, sol, h0, moving=_upstream_flux(flux, d, sol, h0, tip, r.alpha, r.beta))
     out["wake_over_h0"] = _wake(d, sol, h0)
     if prev is not None:
         step0, front0 = prev
@@ -418,11 +427,12 @@ def _point_front(run) -> dict:
     from chuteflow.analysis.shocks import centreline_profile
 
     tip = int(centreline_profile(d, sol).tip_y)
-    moved = run.moved_any(_MOVING_RECORD) if run.record is not None and run.record.moved else None
-    return _front(d, sol, h0, moving=_moving_fraction(moved, d, sol, h0, tip))
+    flux = run.mean_flux(_MOVING_RECORD) if run.record is not None and run.record.flux else None
+    r = run.config.rules
+    return _front(d, sol, h0, moving=_upstream_flux(flux, d, sol, h0, tip, r.alpha, r.beta))
 
 
-_MOVING_RECORD = Record(last=MOVING_WINDOW, every=1, depth=False, moved=True)
+_MOVING_RECORD = Record(last=MOVING_WINDOW, every=1, depth=False, flux=True)
 
 
 def _sweep_regime(run) -> str:

@@ -47,13 +47,13 @@ KINDS = ("float", "int", "bool", "str")
 class Record:
     """Snapshots a measure needs: every ``every`` steps (None: only the window's first and last
     step) over the last ``last`` steps (int) or the last fraction ``last`` (float <= 1) of the
-    run; ``depth``: keep the depth field (else only the counters); ``moved``: keep the mask of the
-    cells that moved material in the snapshot's step."""
+    run; ``depth``: keep the depth field (else only the counters); ``flux``: keep the streamwise
+    mass flux of the snapshot's step (``moved * hop_y``, h.u. cells per cell)."""
 
     last: float | int = 0.25
     every: int | None = None
     depth: bool = True
-    moved: bool = False
+    flux: bool = False
 
     def span(self, total: int) -> int:
         if isinstance(self.last, float) and self.last <= 1.0:
@@ -79,7 +79,7 @@ class Snapshot:
     outflow: int
     volume: int
     depth: np.ndarray | None = None
-    moved: np.ndarray | None = None
+    flux: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -193,13 +193,14 @@ class PointRun:
             raise RuntimeError("the snapshots of this record hold no depth")
         return np.array(steps), np.stack([self.snapshots[s].depth for s in steps])
 
-    def moved_any(self, record: Record) -> np.ndarray:
-        """Cells that moved material in at least one snapshot step of ``record`` (``moved=True``)."""
+    def mean_flux(self, record: Record) -> np.ndarray:
+        """Streamwise mass flux per cell and step over the snapshot steps of ``record``
+        (``flux=True``), h.u. cells / step."""
         steps = [s for s in record.steps(self.config.run.steps) if s in self.snapshots]
-        masks = [self.snapshots[s].moved for s in steps]
-        if not masks or any(m is None for m in masks):
-            raise RuntimeError("the snapshots of this record hold no moved mask")
-        return np.logical_or.reduce(masks)
+        fields = [self.snapshots[s].flux for s in steps]
+        if not fields or any(f is None for f in fields):
+            raise RuntimeError("the snapshots of this record hold no flux")
+        return np.mean(fields, axis=0)
 
     def counters(self, record: Record) -> tuple[Snapshot, Snapshot]:
         """The first and last snapshot of ``record``'s window."""

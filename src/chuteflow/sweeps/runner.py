@@ -71,6 +71,12 @@ def _worker_threads() -> int:
         return 1
 
 
+def _flux(diag) -> np.ndarray:
+    from chuteflow.kernels.fixedpoint import INV_SCALE
+
+    return diag["moved"] * diag["hop_y"] * INV_SCALE
+
+
 def _run(task: PointTask, t0: float) -> PointResult:
     from chuteflow.config import load_config
     from chuteflow.model import Model
@@ -87,13 +93,13 @@ def _run(task: PointTask, t0: float) -> PointResult:
     model = Model(config)
     total = config.run.steps
     wants: dict[int, bool] = {}  # snapshot step -> keep depth
-    moved_at: set[int] = set()   # snapshot steps that keep the moved mask
+    flux_at: set[int] = set()    # snapshot steps that keep the streamwise flux
     for m in task.measures:
         if m.record is not None:
             for s in m.record.steps(total):
                 wants[s] = wants.get(s, False) or m.record.depth
-                if m.record.moved and s > 0:
-                    moved_at.add(s)
+                if m.record.flux and s > 0:
+                    flux_at.add(s)
     snaps: dict[int, Snapshot] = {}
     diag: dict[str, Any] = {}
 
@@ -102,13 +108,13 @@ def _run(task: PointTask, t0: float) -> PointResult:
             st = model.state
             snaps[step] = Snapshot(step, st.inflow, st.outflow, st.volume(),
                                    st.depth() if wants[step] else None,
-                                   d["moved"] > 0 if step in moved_at and d else None)
+                                   _flux(d) if step in flux_at and d else None)
 
     current = 0
     snap(0)
     for s in sorted({*wants, total}):
         if s > current:
-            d = diag if s == total else ({} if s in moved_at else None)
+            d = diag if s == total else ({} if s in flux_at else None)
             model.step(s - current, diagnostics=d)
             current = s
             snap(s, d)
