@@ -250,11 +250,17 @@ def _fig4(fast: bool, have: dict, workers: int) -> list[dict]:
           Measure("standoff", _sweep_standoff), Measure("waves", _fig4_waves, kind="int"),
           Measure("wake", _fig4_wake), Measure("jump3", _fig4_jump3), Measure("base_slope", _base_slope)]
     by_reading: dict[str, dict] = {}
-    for c, extra, pt in _sweep_cells("fig4", cells, extra_vary={"rules.phi": phis}, overrides=ov, measures=ms,
-                                     workers=workers):
-        e = by_reading.setdefault(json.dumps(c), {"reading": c, "sweep": []})
-        e["sweep"].append([extra["rules.phi"], str(_value(pt, "regime")), _value(pt, "standoff"),
-                           _value(pt, "waves"), _r(_value(pt, "wake")), _r(_value(pt, "base_slope"))])
+    inter = [c for c in cells if set(c) <= set(INTERACTING)]
+    alone = [c for c in cells if c not in inter]
+    # the options that cannot interact run alone on a coarser phi grid (the CPU budget of the
+    # full matrix); it still holds 1.08, 1.09 and 1.13, the claim's thresholds
+    coarse = phis if fast else [1.04, 1.08, 1.09, 1.13, 1.2]
+    for group, grid in ((inter, phis), (alone, coarse)):
+        for c, extra, pt in _sweep_cells("fig4", group, extra_vary={"rules.phi": grid}, overrides=ov, measures=ms,
+                                         workers=workers):
+            e = by_reading.setdefault(json.dumps(c), {"reading": c, "sweep": []})
+            e["sweep"].append([extra["rules.phi"], str(_value(pt, "regime")), _value(pt, "standoff"),
+                               _value(pt, "waves"), _r(_value(pt, "wake")), _r(_value(pt, "base_slope"))])
     pyr = {}
     for c, _, pt in _sweep_cells("fig4_pyramid", cells, extra_vary={"rules.phi": [1.09]}, overrides=ov,
                                  measures=ms, workers=workers):
