@@ -473,8 +473,9 @@ def best_pictures(result: dict, out: Path, *, fast: bool) -> dict:
             m, cls = _fig4_run(name, 1.09, fast=fast, overrides=_overrides(best["reading"]))
             h0 = _h0(m.config)
             depth_map(ax, m.state.depth(), solid=m.state.solid, vmin=0, vmax=3 * h0, contours=[1.05 * h0, 2 * h0],
-                      title=f"{name}, phi 1.09, {_label(best['reading'])}: {cls['regime']} ({cls['standoff']:.0f})\n"
-                            "depth, contours 1.05 and 2 x inlet depth")
+                      title=f"{name}, phi 1.09: {cls['regime']} (standoff {cls['standoff']:.0f})\n"
+                            f"{_label(best['reading'])}\ndepth, contours 1.05 and 2 x inlet depth")
+            ax.title.set_fontsize(8)
         images["4"] = str(save_figure(fig, out / "readings_fig4_best.png", dpi=80))
         plt.close(fig)
     if "7" in figs:
