@@ -11,6 +11,7 @@ from chuteflow.errors import ConfigError, StateError
 from chuteflow.geometry import initial_depth, obstacle_mask, tilted_base
 from chuteflow.kernels import StepParams
 from chuteflow.kernels.backends import get_backend
+from chuteflow.kernels.fixedpoint import INV_SCALE, MAX_ABS_HEIGHT
 from chuteflow.state import State, check_state
 
 
@@ -208,10 +209,45 @@ class Model:
     def _advance(self, n: int, *, diagnostics: dict | None = None) -> None:
         if n <= 0:
             return
-        self.backend.advance(self.state, n, self.params, run=self.config.run, diagnostics=diagnostics)
+        s = self.state
+        # The steps add int64 heights without checking: the run goes in chunks, each short
+        # enough that, at 8x the growth seen in the last one, no height can pass from inside
+        # the fixed-point range (|Z| < HEIGHT_LIMIT) to the int64 limit (2 * HEIGHT_LIMIT)
+        # before the check that follows it.
+        left, chunk = n, min(n, _FIRST_CHUNK)
+        peak = _peak(s)
+        while left > 0:
+            c = min(chunk, left)
+            inflow0 = s.inflow
+            self.backend.advance(s, c, self.params, run=self.config.run,
+                                 diagnostics=diagnostics if c == left else None)
+            left -= c
+            new_peak = _check_range(s)
+            rate = max(new_peak - peak, s.inflow - inflow0, 0) / c
+            peak = new_peak
+            chunk = max(1, min(2 * c, int(HEIGHT_LIMIT / (8.0 * rate + 1.0))))
 
     def __repr__(self) -> str:
         from chuteflow.io.summary import model_summary
 
         return model_summary(self)
+
+
+#: every |height| stays below this (fixed-point units: MAX_ABS_HEIGHT = 2**38 h.u.)
+HEIGHT_LIMIT = 2**62
+_FIRST_CHUNK = 64
+
+
+def _peak(s: State) -> int:
+    return max(abs(int(s.height.max())), abs(int(s.height.min())))
+
+
+def _check_range(s: State) -> int:
+    """The largest |height| (units); a clean error once it leaves the fixed-point range."""
+    peak = _peak(s)
+    if peak >= HEIGHT_LIMIT:
+        raise StateError(f"at step {s.step} a height reached {peak * INV_SCALE:.3g} h.u.: beyond the fixed-point "
+                         f"range (|Z| < 2^38 = {MAX_ABS_HEIGHT:.3g} h.u.); the run is stopped (more material "
+                         f"comes in than the grid can hold)")
+    return peak
 
