@@ -63,9 +63,9 @@ def test_reference_agrees_with_long_hops(tmp_path):
 
 
 def test_cli_reports_the_range_error(tmp_path, capsys):
-    args = ["run", "chute", "--out", str(tmp_path / "r.nc"), "--steps", "20000"]
+    args = ["--quiet", "run", "chute", "--out", str(tmp_path / "r.nc"), "--steps", "20000"]  # no progress lines
     for o in RUNAWAY:
         args += ["--set", o]
     assert main(args) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "fixed-point range" in err[0]
+    assert len(err) == 1 and "fixed-point range" in err[0], err

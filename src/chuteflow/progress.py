@@ -72,6 +72,7 @@ class Progress:
     # -- context -------------------------------------------------------------------------
     def __enter__(self):
         self._t0 = time.perf_counter()
+        self._compiling = 0.0  # seconds of kernel compilation inside this bar (not stepping)
         if self.tty:
             if _live["bar"] is None:
                 from rich.console import Console
@@ -113,7 +114,8 @@ class Progress:
             self.total = int(total)
         if not self.enabled:
             return
-        extra = info or (self.rate(self.done, self.elapsed) if self.rate else "")
+        stepping = max(self.elapsed - self._compiling, 1e-9)
+        extra = info or (self.rate(self.done, stepping) if self.rate else "")
         if self.tty:
             _live["bar"].update(self._task, completed=self.done, total=self.total, info=extra)
             return
@@ -152,7 +154,7 @@ def _kernel_notice(phase: str, name: str, seconds: float = 0.0, compiled_now: bo
             echo(f"compiling the kernel ({name}) for its first use on this machine: ~20-60 s, "
                  f"cached for later runs")
         return
-    for p in _stack:  # rates of the bars shown count the stepping only
-        p._t0 += seconds
+    for p in _stack:  # rates of the bars shown count the stepping only; 'elapsed' stays wall time
+        p._compiling += seconds
     if compiled_now:
         echo(f"kernel {name} compiled in {seconds:.1f} s")

@@ -166,9 +166,10 @@ def check_state(arrays, counters, shape: tuple[int, int], *, where: str = "state
         raise StateError(f"{where}: every cell is solid: at least one cell must be open")
     for k in ("step", "inflow", "outflow", "initial_volume"):
         v = counters[k]
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-            raise StateError(f"{where}: {k} = {v!r} must be an integer >= 0")
-    volume = int(depth[~a["solid"]].sum(dtype=np.int64))
+        # inflow is net: a held inlet (boundary.inflow_rule = held) takes back what piles above it
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or (v < 0 and k != "inflow"):
+            raise StateError(f"{where}: {k} = {v!r} must be an integer" + ("" if k == "inflow" else " >= 0"))
+    volume = exact_sum(depth[~a["solid"]])  # an int64 sum can wrap (docs/model.md, the bound)
     error = volume + int(counters["outflow"]) - int(counters["inflow"]) - int(counters["initial_volume"])
     if error != 0:
         raise StateError(f"{where}: the volume budget does not add up (volume + outflow - inflow - initial "

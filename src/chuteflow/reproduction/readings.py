@@ -26,6 +26,7 @@ import numpy as np
 
 from chuteflow.config.parameters import SECTIONS
 from chuteflow.sweeps.measures import Measure, Record
+from chuteflow.sweeps.spec import dim_name
 
 #: every reading option of issue 11, its values (default first)
 OPTIONS = {
@@ -111,7 +112,7 @@ def _sweep_cells(preset: str, cells: list[dict], *, extra_vary: dict | None = No
         for c in group:
             for combo in itertools.product(*evals) if evals else [()]:
                 sel = dict(c) | dict(zip(extra_vary or {}, combo))
-                pt = ds.sel(sel)
+                pt = ds.sel({dim_name(k): v for k, v in sel.items()})
                 if "seed" in pt.dims:
                     pt = pt.isel(seed=0)
                 yield c, dict(zip(extra_vary or {}, combo)), pt
