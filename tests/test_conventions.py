@@ -1,0 +1,83 @@
+"""The package conventions (issue 14, items 5-6): dependencies declared are the ones imported,
+one version, ``py.typed`` shipped, ruff and mypy clean, the documentation site builds strictly."""
+
+from __future__ import annotations
+
+import ast
+import importlib.metadata as md
+import re
+import shutil
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
+
+# Declared but never imported, each for a reason: uvicorn's WebSocket protocol for the playground.
+NOT_IMPORTED_ON_PURPOSE = {"websockets"}
+
+
+def _req_name(req: str) -> str:
+    return re.split(r"[\s\[<>=!~;]", req, maxsplit=1)[0].lower().replace("_", "-")
+
+
+def _third_party_imports(folder: Path) -> set[str]:
+    """Top-level names imported anywhere under ``folder`` that are not the standard library."""
+    names: set[str] = set()
+    for path in folder.rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(), filename=str(path))):
+            if isinstance(node, ast.Import):
+                names.update(a.name.split(".")[0] for a in node.names)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split(".")[0])
+    return {n for n in names if n not in sys.stdlib_module_names and n != "chuteflow"}
+
+
+def _distributions(modules: set[str]) -> set[str]:
+    by_module = md.packages_distributions()
+    out = set()
+    for m in modules:
+        dists = by_module.get(m)
+        assert dists, f"{m} is imported but no installed distribution provides it"
+        out.add(dists[0].lower().replace("_", "-"))
+    return out
+
+
+def test_runtime_dependencies_are_exactly_what_the_package_imports() -> None:
+    declared = {_req_name(r) for r in PYPROJECT["project"]["dependencies"]}
+    imported = _distributions(_third_party_imports(ROOT / "src" / "chuteflow"))
+    assert imported - declared == set(), f"imported by src/ but not declared: {sorted(imported - declared)}"
+    unused = declared - imported - NOT_IMPORTED_ON_PURPOSE
+    assert unused == set(), f"declared but imported nowhere in src/: {sorted(unused)}"
+
+
+def test_version_comes_from_pyproject_alone() -> None:
+    import chuteflow
+
+    assert chuteflow.__version__ == PYPROJECT["project"]["version"] == md.version("chuteflow")
+    hard_coded = [p for p in (ROOT / "src").rglob("*.py")
+                  if re.search(r"__version__\s*=\s*['\"][\d.]+['\"]", p.read_text())]
+    assert hard_coded == []
+
+
+def test_py_typed_marker_is_shipped() -> None:
+    assert (ROOT / "src" / "chuteflow" / "py.typed").is_file()
+    assert "py.typed" in PYPROJECT["tool"]["setuptools"]["package-data"]["chuteflow"]
+
+
+def _tool(name: str) -> str:
+    exe = Path(sys.executable).parent / name
+    found = str(exe) if exe.exists() else shutil.which(name)
+    if found is None:
+        pytest.fail(f"{name} is not installed: it is in the test extra (pip install -e '.[test]')")
+    return found
+
+
+def test_ruff_finds_nothing() -> None:
+    r = subprocess.run([_tool("ruff"), "check", "--no-cache", "src", "tests", "benchmarks", "tools"],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
