@@ -16,7 +16,7 @@ def run_cli(capsys, *args):
 
 def assert_clean_failure(code, err, *words):
     assert code == 2
-    lines = [l for l in err.strip().splitlines() if l.strip()]
+    lines = [line for line in err.strip().splitlines() if line.strip()]
     assert len(lines) == 1, err
     assert lines[0].startswith("chuteflow: error:")
     assert "Traceback" not in err
