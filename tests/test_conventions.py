@@ -81,3 +81,45 @@ def test_ruff_finds_nothing() -> None:
     r = subprocess.run([_tool("ruff"), "check", "--no-cache", "src", "tests", "benchmarks", "tools"],
                        cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_mypy_passes_on_the_public_api() -> None:
+    # the files and options are [tool.mypy] in pyproject.toml
+    r = subprocess.run([_tool("mypy")], cwd=ROOT, capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+# Model's signature belongs to the backend interface being built (issue 14, item 1); it joins this
+# check, and model.py the mypy file list, when that lands.
+NOT_YET_ANNOTATED = {"Model"}
+
+
+def _unannotated(name: str, obj: object) -> list[str]:
+    import inspect
+
+    fns = []
+    if inspect.isclass(obj):
+        for k, v in vars(obj).items():
+            if k.startswith("_") and k != "__init__":
+                continue
+            f = v.fget if isinstance(v, property) else getattr(v, "__func__", v)
+            if inspect.isfunction(f) and f.__module__.startswith("chuteflow"):
+                fns.append((f"{name}.{k}", f))
+    elif inspect.isfunction(obj):
+        fns.append((name, obj))
+    out = []
+    for qual, f in fns:
+        sig = inspect.signature(f)
+        out += [f"{qual}({p.name})" for p in sig.parameters.values()
+                if p.name not in ("self", "cls") and p.annotation is inspect.Parameter.empty]
+        if sig.return_annotation is inspect.Signature.empty:
+            out.append(f"{qual} -> ?")
+    return out
+
+
+def test_every_exported_function_and_public_method_is_annotated() -> None:
+    import chuteflow
+
+    missing = [m for n in chuteflow.__all__ if not n.startswith("_") and n not in NOT_YET_ANNOTATED
+               for m in _unannotated(n, getattr(chuteflow, n))]
+    assert missing == []

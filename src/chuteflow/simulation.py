@@ -10,7 +10,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Callable, Iterable, Protocol
+from typing import Any, Callable, Iterable, Protocol
+
+import numpy as np
 
 from chuteflow.config import Config, load_config
 from chuteflow.model import Model
@@ -31,7 +33,7 @@ class IterationInterval:
 
     interval: int
 
-    def __post_init__(self):
+    def __post_init__(self) -> None:
         if self.interval <= 0:
             raise ValueError(f"IterationInterval needs a positive interval, got {self.interval}")
 
@@ -48,7 +50,7 @@ class SpecifiedSteps:
 
     steps: tuple[int, ...]
 
-    def __init__(self, steps: Iterable[int]):
+    def __init__(self, steps: Iterable[int]) -> None:
         object.__setattr__(self, "steps", tuple(sorted(set(int(s) for s in steps))))
 
     def next_after(self, step: int) -> float:
@@ -65,9 +67,9 @@ class SpecifiedSteps:
 class AnyOf:
     """Fires when any of its schedules fires."""
 
-    schedules: tuple
+    schedules: tuple[Schedule, ...]
 
-    def __init__(self, *schedules):
+    def __init__(self, *schedules: Schedule) -> None:
         object.__setattr__(self, "schedules", tuple(schedules))
 
     def next_after(self, step: int) -> float:
@@ -88,8 +90,8 @@ class Writer(Protocol):
 
 @dataclass
 class _Entry:
-    obj: object
-    schedule: object
+    obj: Any  # a Writer, or a callback taking the Simulation
+    schedule: Schedule
     last_fired: int = -1
 
 
@@ -119,7 +121,8 @@ class Simulation:
     """
 
     def __init__(self, config: Config | Model | str | None = None, *, state: State | None = None,
-                 kernel: str = "compiled", depth=None, base=None, solid=None):
+                 kernel: str = "compiled", depth: np.ndarray | None = None, base: np.ndarray | None = None,
+                 solid: np.ndarray | None = None) -> None:
         if isinstance(config, Model):
             self.model = config
         else:
@@ -138,16 +141,16 @@ class Simulation:
     def state(self) -> State:
         return self.model.state
 
-    def add_writer(self, name: str, writer, schedule) -> None:
+    def add_writer(self, name: str, writer: Writer, schedule: Schedule) -> None:
         self.writers[name] = _Entry(writer, schedule)
 
-    def add_callback(self, name: str, fn: Callable[["Simulation"], None], schedule) -> None:
+    def add_callback(self, name: str, fn: Callable[["Simulation"], None], schedule: Schedule) -> None:
         self.callbacks[name] = _Entry(fn, schedule)
 
-    def _entries(self):
+    def _entries(self) -> list[_Entry]:
         return [*self.writers.values(), *self.callbacks.values()]
 
-    def _fire(self, step: int, diagnostics: dict | None) -> None:
+    def _fire(self, step: int, diagnostics: dict[str, Any] | None) -> None:
         for e in self.writers.values():
             if e.schedule.due(step) and e.last_fired != step:
                 e.obj.write(self, diagnostics)
@@ -175,7 +178,7 @@ class Simulation:
             now = self.clock.step
             nxt = min([stop, *(e.schedule.next_after(now) for e in self._entries())])
             nxt = int(nxt)
-            diag = {} if self._wants_diag(nxt) else None
+            diag: dict[str, Any] | None = {} if self._wants_diag(nxt) else None
             if diag is not None and nxt - now > 1:
                 self.model.step(nxt - now - 1)
                 self.model.step(1, diagnostics=diag)
@@ -191,10 +194,10 @@ class Simulation:
                 e.obj.close(self)
             self._opened = False
 
-    def __enter__(self):
+    def __enter__(self) -> "Simulation":
         return self
 
-    def __exit__(self, *exc):
+    def __exit__(self, *exc: object) -> None:
         self.close()
 
     def __repr__(self) -> str:

@@ -14,6 +14,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from chuteflow.errors import StateError
 from chuteflow.kernels.fixedpoint import INV_SCALE, MAX_ABS_HEIGHT, to_fixed, to_float
@@ -63,7 +64,7 @@ class State:
         return self.height.shape
 
     @classmethod
-    def from_depth(cls, depth, base, solid) -> "State":
+    def from_depth(cls, depth: ArrayLike, base: ArrayLike, solid: ArrayLike) -> "State":
         """A state at rest from float fields of depth and base (h.u.)."""
         depth = np.asarray(depth, dtype=np.float64)
         base = np.asarray(base, dtype=np.float64)

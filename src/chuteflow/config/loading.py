@@ -176,7 +176,7 @@ def config_to_toml(config: Config) -> str:
         lines.append(f"[{section}]")
         for k, v in d[section].items():
             lines.append(f"{k} = {_toml_value(v)}")
-    defaults = {"parameter": "", "value": None, "obstacle": "none", "cells": []}  # left out when unset
+    defaults: dict[str, object] = {"parameter": "", "value": None, "obstacle": "none", "cells": []}  # left out when unset
     for ev in d.get("events", []):
         lines += ["", "[[events]]"]
         lines += [f"{k} = {_toml_value(v)}" for k, v in ev.items() if k == "step" or v != defaults[k]]

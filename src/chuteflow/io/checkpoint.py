@@ -11,6 +11,7 @@ import json
 import os
 import tempfile
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -18,6 +19,9 @@ from chuteflow.config import Config, config_from_dict
 from chuteflow.errors import OutputError, StateError
 from chuteflow.kernels.fixedpoint import FRAC_BITS
 from chuteflow.state import State
+
+if TYPE_CHECKING:  # the simulation imports its writers' module, not the other way at run time
+    from chuteflow.simulation import Simulation
 
 _FIELDS = ("height", "base", "solid", "vx", "vy", "inflow_memory")
 
@@ -75,10 +79,10 @@ class CheckpointWriter:
 
     needs_diagnostics = False
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
 
-    def open(self, sim) -> None:
+    def open(self, sim: Simulation) -> None:
         # temporary files of a writer that was killed before its rename are garbage
         if self.path.parent.is_dir():
             for stale in self.path.parent.glob(self.path.name + ".*.tmp"):
@@ -87,8 +91,8 @@ class CheckpointWriter:
                 except OSError:
                     pass
 
-    def write(self, sim, diagnostics) -> None:
+    def write(self, sim: Simulation, diagnostics: dict[str, Any] | None) -> None:
         save_checkpoint(sim.state, sim.config, self.path)
 
-    def close(self, sim) -> None:
+    def close(self, sim: Simulation) -> None:
         pass

@@ -11,6 +11,7 @@ import os
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import xarray as xr
@@ -18,6 +19,9 @@ import xarray as xr
 from chuteflow.config import Config, config_from_dict, config_to_toml
 from chuteflow.errors import OutputError
 from chuteflow.kernels.fixedpoint import FRAC_BITS, INV_SCALE
+
+if TYPE_CHECKING:  # the simulation imports its writers' module, not the other way at run time
+    from chuteflow.simulation import Simulation
 
 CONVENTIONS = "CF-1.10"
 
@@ -156,16 +160,16 @@ class DatasetWriter:
     """
 
     def __init__(self, path: str | Path, *, format: str | None = None, velocity: bool = False,
-                 flux: bool = False, overwrite: bool = False, append: bool = False):
+                 flux: bool = False, overwrite: bool = False, append: bool = False) -> None:
         self.path = Path(path)
         self.format = format or output_format(self.path)
         self.velocity, self.flux = velocity, flux
         self.needs_diagnostics = flux
         self.overwrite, self.append = overwrite, append
-        self._nc = None
+        self._nc: Any = None  # the open netCDF4.Dataset while a NetCDF run is written
         self._n = 0
 
-    def open(self, sim) -> None:
+    def open(self, sim: Simulation) -> None:
         if self.append and self.path.exists():
             self._open_append(sim)
             return
@@ -265,7 +269,7 @@ class DatasetWriter:
                 a.resize((keep, *a.shape[1:]))
         self._n = keep
 
-    def write(self, sim, diagnostics: dict | None) -> None:
+    def write(self, sim: Simulation, diagnostics: dict[str, Any] | None) -> None:
         if getattr(self, "_skip_step", None) is not None and sim.clock.step == self._skip_step:
             return
         if self.format == "zarr":
@@ -323,7 +327,7 @@ class DatasetWriter:
         except OSError as exc:
             raise OutputError(f"output '{self.path}' cannot be written: {exc.strerror or exc}") from None
 
-    def close(self, sim) -> None:
+    def close(self, sim: Simulation) -> None:
         if self._nc is not None:
             self._nc.close()
             self._nc = None

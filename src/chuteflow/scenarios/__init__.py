@@ -9,8 +9,12 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Iterable
 
 from chuteflow.errors import ConfigError
+
+if TYPE_CHECKING:  # config imports the scenarios at run time (issue 14 item 4 removes the cycle)
+    from chuteflow.config import Config
 
 
 @dataclass(frozen=True)
@@ -66,8 +70,8 @@ def scenario_dict(name: str) -> dict:
     if name not in _REGISTRY:
         known = ", ".join(sorted(_REGISTRY)) or "none"
         raise ConfigError(f"'{name}' is neither an existing configuration file nor a scenario (scenarios: {known})")
-    chain = []
-    sc = _REGISTRY[name]
+    chain: list[Scenario] = []
+    sc: Scenario | None = _REGISTRY[name]
     while sc is not None:
         chain.append(sc)
         sc = _REGISTRY[sc.base] if sc.base else None
@@ -81,7 +85,7 @@ def scenario_dict(name: str) -> dict:
     return data
 
 
-def load_scenario(name: str, *, overrides=()):
+def load_scenario(name: str, *, overrides: Iterable[str] = ()) -> Config:
     """A validated :class:`~chuteflow.config.Config` of a scenario, with ``--set``-style overrides."""
     from chuteflow.config import load_config
 
