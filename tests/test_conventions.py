@@ -4,6 +4,7 @@ one version, ``py.typed`` shipped, ruff and mypy clean, the documentation site b
 from __future__ import annotations
 
 import ast
+import os
 import importlib.metadata as md
 import re
 import shutil
@@ -123,3 +124,28 @@ def test_every_exported_function_and_public_method_is_annotated() -> None:
     missing = [m for n in chuteflow.__all__ if not n.startswith("_") and n not in NOT_YET_ANNOTATED
                for m in _unannotated(n, getattr(chuteflow, n))]
     assert missing == []
+
+
+def test_documentation_site_builds_with_warnings_as_errors(tmp_path: Path) -> None:
+    """mkdocs.yml: docs/ with the API reference generated from the docstrings (docs/api.md); a
+    broken link, anchor or docstring reference is a warning, and --strict makes it fail."""
+    # no --quiet: it hides the warnings, and then --strict has none to count (the build passes)
+    r = subprocess.run([_tool("mkdocs"), "build", "--strict", "--site-dir", str(tmp_path / "site")],
+                       cwd=ROOT, capture_output=True, text=True, env={**os.environ, "NO_MKDOCS_2_WARNING": "1"})
+    assert r.returncode == 0, r.stdout + r.stderr
+    api = (tmp_path / "site" / "api" / "index.html").read_text()
+    import chuteflow
+
+    for name in chuteflow.__all__:
+        if not name.startswith("_"):
+            assert f'id="chuteflow.{name}"' in api or f'id="chuteflow.scenarios.{name}"' in api, name
+
+
+def test_links_from_docs_out_of_the_site_point_at_files_that_exist() -> None:
+    # mkdocs leaves links out of docs/ (to ../examples, ../src) as they are, for GitHub readers
+    broken = []
+    for page in (ROOT / "docs").glob("*.md"):
+        for target in re.findall(r"\]\((\.\./[^)#\s]+)", page.read_text()):
+            if not (page.parent / target).exists():
+                broken.append(f"{page.name}: {target}")
+    assert broken == []

@@ -1,0 +1,59 @@
+# The documentation site over docs/ (issue 14, item 6). tests/test_conventions.py builds it with
+# `mkdocs build --strict` (warnings are errors: a broken link or anchor fails CI). Nothing is fetched
+# at build time: no external fonts, no remote plugins.
+site_name: chuteflow
+site_description: Cellular-automaton simulator of gravity-driven granular chute flows
+docs_dir: docs
+site_dir: site
+strict: true
+theme:
+  name: material
+  font: false
+  features:
+    - navigation.sections
+nav:
+  - Home: index.md
+  - User guide:
+      - Getting started: getting-started.md
+      - Configuration: configuration.md
+      - Parameter reference: parameters.md
+      - Scenarios: scenarios.md
+      - Outputs: output.md
+      - Analysis guide: analysis-guide.md
+      - Analysis reference: analysis.md
+      - Sweeps: sweeps.md
+      - Command line: cli.md
+      - Playground: playground.md
+  - Model and project:
+      - The model: model.md
+      - Reproduction: reproduction.md
+      - Performance: performance.md
+      - Design decisions: design-decisions.md
+  - API reference: api.md
+markdown_extensions:
+  - toc:
+      permalink: true
+  - tables
+  - admonition
+  - pymdownx.superfences
+plugins:
+  - search
+  - mkdocstrings:
+      handlers:
+        python:
+          paths: [src]
+          options:
+            docstring_style: numpy
+            show_source: false
+            show_root_heading: true
+            members_order: source
+validation:
+  nav:
+    omitted_files: warn
+    not_found: warn
+  links:
+    not_found: warn
+    anchors: warn
+    absolute_links: warn
+    # a link out of docs/ (../examples) is left as is for GitHub readers; test_conventions.py checks it exists
+    unrecognized_links: info
