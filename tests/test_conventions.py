@@ -149,3 +149,23 @@ def test_links_from_docs_out_of_the_site_point_at_files_that_exist() -> None:
             if not (page.parent / target).exists():
                 broken.append(f"{page.name}: {target}")
     assert broken == []
+
+
+def test_outputs_claim_cf_only_if_every_unit_is_a_udunits_string() -> None:
+    """A file that says ``Conventions = "CF-..."`` must have UDUNITS units. chuteflow's are the
+    lattice units (h.u., cell, step), so it claims no CF conformance (docs/output.md)."""
+    cf_units = pytest.importorskip("cf_units")
+    import chuteflow as cf
+    from chuteflow.io import snapshot_dataset
+
+    model = cf.Model(cf.load_scenario("fig2", overrides=["grid.nx=8", "grid.ny=8"]), kernel="reference")
+    ds = snapshot_dataset(model, None, velocity=True, flux=False, static=True)
+    if "CF" not in ds.attrs.get("Conventions", ""):
+        return
+    bad = []
+    for name, var in ds.variables.items():
+        try:
+            cf_units.Unit(var.attrs.get("units", "<none>"))
+        except ValueError:
+            bad.append(f"{name}: {var.attrs.get('units')!r}")
+    assert bad == [], f"claims {ds.attrs['Conventions']} with non-UDUNITS units: {bad}"

@@ -34,7 +34,7 @@ def test_cf_attributes_and_roundtrip(tmp_path, suffix):
     cfg, sim = _run(tmp_path / f"r{suffix}", velocity=True, flux=True)
     r = open_run(tmp_path / f"r{suffix}")
     ds = r.data
-    assert ds.attrs["Conventions"].startswith("CF-")
+    assert "CF" not in ds.attrs.get("Conventions", "")  # lattice units are not UDUNITS: no CF claim
     for name in list(ds.data_vars) + ["x", "y", "time"]:
         assert ds[name].attrs.get("units") is not None, name
         assert ds[name].attrs.get("long_name"), name

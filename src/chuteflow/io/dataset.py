@@ -1,4 +1,5 @@
-"""Results as xarray Datasets with CF-style metadata, written to NetCDF or Zarr snapshot by
+"""Results as xarray Datasets (``long_name`` and ``units`` on every variable, in the lattice units
+of the model, which are not UDUNITS units, so no CF conformance is claimed), written to NetCDF or Zarr snapshot by
 snapshot, so a run killed at any moment leaves every snapshot written so far readable.
 
 The layout is documented variable by variable in ``docs/output.md``.
@@ -22,8 +23,6 @@ from chuteflow.kernels.fixedpoint import FRAC_BITS, INV_SCALE
 
 if TYPE_CHECKING:  # the simulation imports its writers' module, not the other way at run time
     from chuteflow.simulation import Simulation
-
-CONVENTIONS = "CF-1.10"
 
 #: (long_name, units) of every variable chuteflow writes
 VARIABLES = {
@@ -58,7 +57,6 @@ def _version() -> str:
 
 def global_attrs(config: Config) -> dict:
     return {
-        "Conventions": CONVENTIONS,
         "title": f"chuteflow run '{config.name}'",
         "source": f"chuteflow {_version()}",
         "chuteflow_version": _version(),
