@@ -49,7 +49,8 @@ def _distributions(modules: set[str]) -> set[str]:
 
 
 def test_runtime_dependencies_are_exactly_what_the_package_imports() -> None:
-    declared = {_req_name(r) for r in PYPROJECT["project"]["dependencies"]}
+    extras = PYPROJECT["project"]["optional-dependencies"]
+    declared = {_req_name(r) for r in PYPROJECT["project"]["dependencies"] + extras["movie"] + extras["cluster"]}
     imported = _distributions(_third_party_imports(ROOT / "src" / "chuteflow"))
     assert imported - declared == set(), f"imported by src/ but not declared: {sorted(imported - declared)}"
     unused = declared - imported - NOT_IMPORTED_ON_PURPOSE
@@ -169,3 +170,12 @@ def test_outputs_claim_cf_only_if_every_unit_is_a_udunits_string() -> None:
         except ValueError:
             bad.append(f"{name}: {var.attrs.get('units')!r}")
     assert bad == [], f"claims {ds.attrs['Conventions']} with non-UDUNITS units: {bad}"
+
+
+def test_the_readme_commands_install_every_extra() -> None:
+    """The heavy one-feature parts are extras (movie, cluster): README's two commands must still
+    install them (the main job `.[all]`, the test suite `.[test]`, which includes `all`)."""
+    extras = PYPROJECT["project"]["optional-dependencies"]
+    assert "chuteflow[all]" in extras["test"] and extras["all"] == ["chuteflow[movie,cluster]"]
+    head = (ROOT / "README.md").read_text()[:1500]
+    assert "pip install -e '.[all]'" in head and "pip install -q -e '.[test]'" in head

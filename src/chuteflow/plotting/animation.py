@@ -23,8 +23,8 @@ def ffmpeg_exe() -> str:
     """The ffmpeg binary shipped by the ``imageio-ffmpeg`` package."""
     try:
         import imageio_ffmpeg
-    except ImportError:  # pragma: no cover - a declared dependency
-        raise ChuteflowError("MP4 output needs the imageio-ffmpeg package (pip install imageio-ffmpeg)") from None
+    except ImportError:  # pragma: no cover - the `movie` extra
+        raise ChuteflowError("MP4 output needs the imageio-ffmpeg package (pip install 'chuteflow[movie]')") from None
     try:
         return imageio_ffmpeg.get_ffmpeg_exe()
     except RuntimeError as exc:  # pragma: no cover - broken installation

@@ -170,8 +170,8 @@ class DaskExecutor(Executor):
         super().__init__()
         try:
             import distributed
-        except ImportError:  # pragma: no cover - a dependency
-            raise ChuteflowError("a scheduler address needs the 'distributed' package (pip install 'dask[distributed]')") from None
+        except ImportError:  # pragma: no cover - the `cluster` extra
+            raise ChuteflowError("a scheduler address needs the 'distributed' package (pip install 'chuteflow[cluster]')") from None
         self._own = client is None
         if client is None:
             try:
