@@ -33,6 +33,8 @@ nav:
 markdown_extensions:
   - toc:
       permalink: true
+      # GitHub's anchors (docs/ is read on GitHub too): `## Locks and --overwrite` -> #locks-and---overwrite
+      slugify: !!python/object/apply:pymdownx.slugs.slugify {kwds: {case: lower}}
   - tables
   - admonition
   - pymdownx.superfences

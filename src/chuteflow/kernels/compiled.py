@@ -56,6 +56,7 @@ from chuteflow.kernels.params import (
     I_SOLID_LANDING, I_NO_SLIP_RULE, I_SOLID_NEIGHBOUR, LAND_DEFLECT, NO_SLIP_ZERO, SOLID_SEEN_OWN, SOLID_SEEN_CONTINUE,
     I_STOP_TOTAL, I_GENERIC, I_MEMORY_RAW, I_SEQUENTIAL, I_INFLOW_HELD, I_NO_FLUX_TRANSVERSE, STRESS_FREE_FACE,
     I_OUTFLOW_CONTINUE,
+    check_kernel_arrays,
 )
 
 #: the two entry points (called from Python: their array arguments come from the interpreter)
@@ -1251,6 +1252,7 @@ def advance(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, *, parallel=True, d
         return 0, 0
     import numba
 
+    check_kernel_arrays(Z, B, solid, vx, vy, vin, fp, ip)
     ny, nx = Z.shape
     want = diag is not None
     shape = (ny, nx)
