@@ -1,4 +1,4 @@
-"""Outputs: CF-style xarray Datasets in NetCDF and Zarr, appended during the run, optional
+"""Outputs: xarray Datasets (long_name and units, not CF) in NetCDF and Zarr, appended during the run, optional
 fields, open_run, and docs/output.md covering every variable and attribute."""
 
 from __future__ import annotations
