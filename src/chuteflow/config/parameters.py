@@ -108,6 +108,11 @@ class Incline(str, Enum):
     body_force = "body_force"
 
 
+class PhiReference(str, Enum):
+    stall = "stall"
+    repose = "repose"
+
+
 class RulesConfig(_Section):
     """The transfer rule (Eqs. 1-4) and its embellishments (sections 2.1-2.5)."""
 
@@ -132,6 +137,7 @@ class RulesConfig(_Section):
     wall_friction: float = _p(0.0, "amount subtracted from the streamwise slope at 'wall_friction' wall cells (2.3)", "h.u./cell", ge=0.0, le=1.0e4)
     angle_deg: float = _p(0.0, "the inclination as an angle, with stop_angle_deg: sets phi = tan(angle_deg) / tan(stop_angle_deg) (0: unused)", "deg", ge=0.0, lt=90.0)
     stop_angle_deg: float = _p(0.0, "the angle at which the material being modelled stops flowing, the reference of angle_deg", "deg", ge=0.0, lt=90.0)
+    phi_reference: PhiReference = _p(PhiReference.stall, "what phi is relative to: the 'stall' inclination measured by the stopping protocol (2.6), or the paper's angle of 'repose' 1/beta (section 2)", "")
 
     @model_validator(mode="after")
     def _check_angle(self):
