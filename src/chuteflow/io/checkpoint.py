@@ -25,6 +25,7 @@ import tempfile
 import zipfile
 import zlib
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -32,6 +33,9 @@ from chuteflow.config import Config, config_from_dict
 from chuteflow.errors import ChuteflowError, OutputError, StateError
 from chuteflow.kernels.fixedpoint import FRAC_BITS
 from chuteflow.state import State, check_state
+
+if TYPE_CHECKING:  # the simulation imports its writers' module, not the other way at run time
+    from chuteflow.simulation import Simulation
 
 _FIELDS = ("height", "base", "solid", "vx", "vy", "inflow_memory")
 _META_INTS = ("step", "inflow", "outflow", "initial_volume")
@@ -183,11 +187,11 @@ class CheckpointWriter:
 
     needs_diagnostics = False
 
-    def __init__(self, path: str | Path):
+    def __init__(self, path: str | Path) -> None:
         self.path = Path(path)
         self._locked = False
 
-    def open(self, sim) -> None:
+    def open(self, sim: Simulation) -> None:
         from chuteflow.io.safety import acquire, check_target
 
         acquire(self.path, what="checkpoint")
@@ -201,10 +205,10 @@ class CheckpointWriter:
                 except OSError:
                     pass
 
-    def write(self, sim, diagnostics) -> None:
+    def write(self, sim: Simulation, diagnostics: dict[str, Any] | None) -> None:
         save_checkpoint(sim.state, sim.config, self.path)
 
-    def close(self, sim) -> None:
+    def close(self, sim: Simulation) -> None:
         from chuteflow.io.safety import release
 
         if self._locked:

@@ -1,4 +1,5 @@
-"""Results as xarray Datasets with CF-style metadata, written to NetCDF or Zarr snapshot by
+"""Results as xarray Datasets (``long_name`` and ``units`` on every variable, in the lattice units
+of the model, which are not UDUNITS units, so no CF conformance is claimed), written to NetCDF or Zarr snapshot by
 snapshot, so a run killed at any moment leaves every snapshot written so far readable.
 
 The layout is documented variable by variable in ``docs/output.md``.
@@ -13,6 +14,7 @@ from contextlib import contextmanager
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import xarray as xr
@@ -22,7 +24,8 @@ from chuteflow.errors import OutputError
 from chuteflow.io.safety import acquire, check_target, release, remove_target
 from chuteflow.kernels.fixedpoint import FRAC_BITS, INV_SCALE
 
-CONVENTIONS = "CF-1.10"
+if TYPE_CHECKING:  # the simulation imports its writers' module, not the other way at run time
+    from chuteflow.simulation import Simulation
 
 #: (long_name, units) of every variable chuteflow writes
 VARIABLES = {
@@ -57,7 +60,6 @@ def _version() -> str:
 
 def global_attrs(config: Config) -> dict:
     return {
-        "Conventions": CONVENTIONS,
         "title": f"chuteflow run '{config.name}'",
         "source": f"chuteflow {_version()}",
         "chuteflow_version": _version(),
@@ -157,16 +159,16 @@ class DatasetWriter:
     """
 
     def __init__(self, path: str | Path, *, format: str | None = None, velocity: bool = False,
-                 flux: bool = False, overwrite: bool = False, append: bool = False):
+                 flux: bool = False, overwrite: bool = False, append: bool = False) -> None:
         self.path = Path(path)
         self.format = format or output_format(self.path)
         self.velocity, self.flux = velocity, flux
         self.needs_diagnostics = flux
         self.overwrite, self.append = overwrite, append
-        self._nc = None
+        self._nc: Any = None  # the open netCDF4.Dataset while a NetCDF run is written
         self._n = 0
 
-    def open(self, sim) -> None:
+    def open(self, sim: Simulation) -> None:
         acquire(self.path)
         self._locked = True
         try:
@@ -277,7 +279,7 @@ class DatasetWriter:
                 a.resize((keep, *a.shape[1:]))
         self._n = keep
 
-    def write(self, sim, diagnostics: dict | None) -> None:
+    def write(self, sim: Simulation, diagnostics: dict[str, Any] | None) -> None:
         if getattr(self, "_skip_step", None) is not None and sim.clock.step == self._skip_step:
             return
         if self.format == "zarr":
@@ -336,7 +338,7 @@ class DatasetWriter:
             if os.path.exists(tmp):
                 os.unlink(tmp)
 
-    def close(self, sim) -> None:
+    def close(self, sim: Simulation) -> None:
         self._nc = None
         self._unlock()
 
