@@ -10,7 +10,8 @@ warm-up. In the same run it times the two pieces of one frame alone, the step
 (``steps_per_frame`` steps, with the diagnostics the plot needs) and the rendering, which give
 the baseline: the frame rate the server could reach with no network, no event loop and no
 pacing. Target: >= 20 frames/s at 256x256 (the server paces itself at 30). Prints a table and
-writes ``playground_results.json`` beside itself (``--json`` elsewhere).
+writes ``./bench-playground.json`` (``--json`` elsewhere; ``--overwrite`` to replace it); the
+published numbers are ``playground_results.json`` beside this file, copied there by hand.
 
 Run by hand, never in CI: on a shared machine the absolute numbers move with the load; the
 ratio delivered / min(baseline, pacing) is what the server's own overhead (event loop, socket,
@@ -106,8 +107,19 @@ def main(argv=None) -> int:
     ap.add_argument("--steps-per-frame", type=int, default=4, help="the page's default is 4")
     ap.add_argument("--reps", type=int, default=40)
     ap.add_argument("--threads", type=int, default=1, help="the server's --threads (default 1)")
-    ap.add_argument("--json", type=Path, default=Path(__file__).with_name("playground_results.json"))
+    # not the tracked playground_results.json: a run never overwrites the published numbers
+    ap.add_argument("--json", type=Path, default=Path("bench-playground.json"),
+                    help="where to write the results (default: ./bench-playground.json)")
+    ap.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
     a = ap.parse_args(argv)
+    from chuteflow.errors import ChuteflowError
+    from chuteflow.io.safety import check_target
+
+    try:  # refuse before the run, not after it
+        check_target(a.json, overwrite=a.overwrite, what="--json", directory=False)
+    except ChuteflowError as exc:
+        print(f"bench_playground: error: {exc}", file=sys.stderr)
+        return 2
     cfg = load_config(a.scenario, overrides=[f"grid.nx={a.size}", f"grid.ny={a.size}"])
     load_before = os.getloadavg()[0]
     base = baseline(cfg, a.steps_per_frame, a.reps, a.threads)
@@ -128,7 +140,9 @@ def main(argv=None) -> int:
           f"{got['frame_bytes'] / 1e3:.0f} kB each), {got['steps_per_s']:.0f} steps/s, budget error {got['budget_error']}")
     print(f"  delivered / target {TARGET:.0f}: {result['delivered_over_target']:.2f}   "
           f"delivered / min(baseline, pacing): {result['delivered_over_ceiling']:.2f}")
-    a.json.write_text(json.dumps(result, indent=1) + "\n")
+    tmp = a.json.with_name(a.json.name + ".tmp")
+    tmp.write_text(json.dumps(result, indent=1) + "\n")
+    tmp.replace(a.json)
     return 0 if got["fps"] >= TARGET else 1
 
 
