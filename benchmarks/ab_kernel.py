@@ -19,8 +19,6 @@ against a later one the schedule only.
 from __future__ import annotations
 
 import argparse
-import importlib.util
-import subprocess
 import sys
 import tempfile
 import time
@@ -41,14 +39,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def load_revision(rev: str, folder: Path):
     """The module ``kernels/compiled.py`` as it was at ``rev``."""
-    src = subprocess.run(["git", "show", f"{rev}:src/chuteflow/kernels/compiled.py"], cwd=ROOT,
-                         check=True, capture_output=True, text=True).stdout
-    path = folder / "compiled_ab.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("compiled_ab", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    from revision import load_module_at
+
+    return load_module_at(rev, "kernels/compiled.py", folder, "compiled_ab")
 
 
 def main(argv=None) -> int:

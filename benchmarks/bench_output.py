@@ -13,10 +13,7 @@ folder; the time of the steps alone is measured and subtracted. Best of --reps.
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import shutil
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -30,15 +27,9 @@ ROOT = Path(__file__).resolve().parents[1]
 
 def load_revision(rev: str, folder: Path):
     """``io/dataset.py`` as it was at ``rev``, imported as a module of its own."""
-    src = subprocess.run(["git", "show", f"{rev}:src/chuteflow/io/dataset.py"], cwd=ROOT,
-                         check=True, capture_output=True, text=True).stdout
-    path = folder / "dataset_ab.py"
-    path.write_text(src)
-    spec = importlib.util.spec_from_file_location("dataset_ab", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules["dataset_ab"] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+    from revision import load_module_at
+
+    return load_module_at(rev, "io/dataset.py", folder, "dataset_ab")
 
 
 def timed(cfg, make_writer, n: int, folder: Path, name: str) -> tuple[float, int]:
