@@ -67,21 +67,22 @@ def create_app(config: Config, *, limits: Limits = Limits(), max_sessions: int =
             raise HTTPException(404, "no such session (it ends when its tab closes)")
         return sessions[sid]
 
+    async def _download(sid: str, make: str, ext: str, media_type: str) -> Response:
+        """The session's ``make()`` (built on the worker thread) as an attachment named after
+        the run and its step."""
+        s = _session(sid)
+        body = await on_worker(getattr(s, make))
+        name = f"chuteflow-{s.model.config.name}-step{s.model.state.step}.{ext}"
+        return Response(body, media_type=media_type,
+                        headers={"Content-Disposition": f'attachment; filename="{name}"'})
+
     @app.get("/api/{sid}/config.toml")
     async def download_config(sid: str):
-        s = _session(sid)
-        text = await on_worker(s.download_toml)
-        name = f"chuteflow-{s.model.config.name}-step{s.model.state.step}.toml"
-        return Response(text, media_type="application/toml",
-                        headers={"Content-Disposition": f'attachment; filename="{name}"'})
+        return await _download(sid, "download_toml", "toml", "application/toml")
 
     @app.get("/api/{sid}/snapshot.nc")
     async def download_snapshot(sid: str):
-        s = _session(sid)
-        data = await on_worker(s.snapshot_netcdf)
-        name = f"chuteflow-{s.model.config.name}-step{s.model.state.step}.nc"
-        return Response(data, media_type="application/x-netcdf",
-                        headers={"Content-Disposition": f'attachment; filename="{name}"'})
+        return await _download(sid, "snapshot_netcdf", "nc", "application/x-netcdf")
 
     @app.websocket("/ws")
     async def ws(socket: WebSocket):
