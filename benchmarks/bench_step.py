@@ -43,7 +43,10 @@ from table import shortfall  # noqa: E402
 BYTES_PER_CELL = 57
 STATE_BYTES_PER_CELL = 8 + 8 + 1 + 8 + 8  # height, base, solid, vx, vy held
 
-COMMON = ["initial.kind=fourier", "initial.depth=10", "initial.fourier_amplitude=4", "rules.beta=0.5"]
+# the synchronous update: the one that runs on threads and that the NumPy yardstick implements;
+# the default sequential update is measured beside it (impl "sequential", one thread)
+COMMON = ["initial.kind=fourier", "initial.depth=10", "initial.fourier_amplitude=4", "rules.beta=0.5",
+          "rules.update=synchronous"]
 RULES = {
     "plain": ["rules.nu=1.0", "rules.delta=0.0", "rules.g0=3"],
     "visc_noise": ["rules.nu=0.5", "rules.delta=0.5", "rules.g0=1"],
@@ -54,8 +57,8 @@ RULES = {
 }
 
 
-def config(n: int, rules: str, ny: int | None = None):
-    ov = [f"grid.nx={n}", f"grid.ny={ny or n}", *COMMON, *RULES[rules]]
+def config(n: int, rules: str, ny: int | None = None, extra: tuple[str, ...] = ()):
+    ov = [f"grid.nx={n}", f"grid.ny={ny or n}", *COMMON, *RULES[rules], *extra]
     if rules == "obstacles":
         ov += [f"obstacle.length={max(4, (ny or n) // 4)}", f"obstacle.width={max(4, n // 5)}"]
     return load_config(None, overrides=ov)
@@ -221,7 +224,7 @@ def main(argv=None) -> int:
         r = row["rate"] / 1e6
         x = f"{row['x_numpy']:.1f}" if row.get("x_numpy") else ""
         roof = f"{row['roofline_fraction']:.0%}" if row.get("roofline_fraction") else ""
-        bpc = f"{BYTES_PER_CELL}" if row["impl"] == "compiled" else ""
+        bpc = f"{BYTES_PER_CELL}" if row["impl"] in ("compiled", "sequential") else ""
         held = f"{row['held_bytes_per_cell']:.1f}" if row.get("held_bytes_per_cell") else ""
         print(f"{row['size']:>10} {row['rules']:>11} {row['impl']:>10} {row.get('threads', 1):>3} {r:>9.2f} {x:>7} "
               f"{bpc:>5} {roof:>6} {held:>11}", flush=True)
@@ -243,6 +246,11 @@ def main(argv=None) -> int:
                 r["x_numpy"] = r["rate"] / ref["rate"]
                 r["roofline_fraction"] = r["rate"] * BYTES_PER_CELL / (bw[t]["roofline_bw"] * 1e9)
                 emit({"size": size, "rules": rs, "impl": "compiled", "threads": t, **r})
+            if n <= 1024:  # the default update, in scan order on one thread (about 10x slower)
+                r = bench_compiled(config(n, rs, extra=("rules.update=sequential",)), 1, max(2, steps // 8), reps)
+                r["x_numpy"] = r["rate"] / ref["rate"]
+                r["roofline_fraction"] = r["rate"] * BYTES_PER_CELL / (bw[1]["roofline_bw"] * 1e9) if 1 in bw else None
+                emit({"size": size, "rules": rs, "impl": "sequential", "threads": 1, **r})
     rounds = a.target_rounds if a.target_rounds is not None else (0 if quick else 3)
     if rounds > 0:
         remeasure_targets(rows, bw, threads, rounds, reps, cells_per_timing)
@@ -256,6 +264,12 @@ def main(argv=None) -> int:
         m.step(17300)
         paper = {"size": "310x200", "steps": 17300, "seconds": time.perf_counter() - t0, "threads": max(threads)}
         print(f"# paper's largest case 310x200 (ny x nx), 17,300 steps, visc_noise, {paper['threads']} threads: {paper['seconds']:.2f} s")
+        m = Model(config(200, "visc_noise", ny=310, extra=("rules.update=sequential",)))
+        m.step(2)
+        t0 = time.perf_counter()
+        m.step(17300)
+        paper["sequential_seconds"] = time.perf_counter() - t0
+        print(f"# the same under the default sequential update, 1 thread: {paper['sequential_seconds']:.2f} s")
     st = startup()
     print(f"# start-up (cache warm): fresh process to end of first step {st['second']['import_to_first_step_s']:.2f} s "
           f"(process wall {st['second']['process_wall_s']:.2f} s; first run {st['first']['process_wall_s']:.2f} s)")

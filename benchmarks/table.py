@@ -40,7 +40,7 @@ def main(argv=None) -> int:
         x = "" if not xn else (f"{xn:.1f}" if xn >= 1 else f"{xn:.3f}")
         roof = f"{r['roofline_fraction']:.0%}" if r.get("roofline_fraction") else ""
         held = f"{r['held_bytes_per_cell']:.1f}" if r.get("held_bytes_per_cell") else ""
-        b = str(bpc) if r["impl"] == "compiled" else ""
+        b = str(bpc) if r["impl"] in ("compiled", "sequential") else ""
         mark = " *" if r.get("rate_samples") else ""
         print(f"| {r['size']} | {r['rules']} | {r['impl']} | {r.get('threads', 1)} | {r['rate'] / 1e6:.2f}{mark} | {x} | {b} | {roof} | {held} |")
     print()

@@ -14,7 +14,8 @@ def make_model(surface, *, base=None, solid=None, kernel="compiled", **overrides
     """A model on an explicit surface (rows = y streamwise, columns = x cross-stream).
 
     Overrides are ``{"section.key": value}``; defaults: alpha 0.1, beta 0.5, nu 1 (no memory),
-    no noise, all edges periodic.
+    no noise, all edges periodic, the synchronous update (each rule's test reads the rule, not
+    the scan order of the sequential update; the property tests draw both).
     """
     z = np.asarray(surface, dtype=np.float64)
     if z.ndim == 1:
@@ -22,7 +23,8 @@ def make_model(surface, *, base=None, solid=None, kernel="compiled", **overrides
     ny, nx = z.shape
     b = np.zeros_like(z) if base is None else np.asarray(base, dtype=np.float64).reshape(ny, nx)
     s = np.zeros((ny, nx), dtype=bool) if solid is None else np.asarray(solid, dtype=bool)
-    opts = {"grid.nx": nx, "grid.ny": ny, "rules.alpha": 0.1, "rules.beta": 0.5, "rules.nu": 1.0}
+    opts = {"grid.nx": nx, "grid.ny": ny, "rules.alpha": 0.1, "rules.beta": 0.5, "rules.nu": 1.0,
+            "rules.update": "synchronous"}
     opts.update(overrides)
     cfg = load_config(None, overrides=opts)
     state = State.from_depth(np.where(s, 0.0, z - b), b, s)

@@ -363,7 +363,8 @@ def test_the_continue_reading_of_free_outflow_still_clogs():
     from chuteflow.model import Model
 
     m = Model(load_config("chute", overrides={"grid.nx": 6, "grid.ny": 45, "rules.base_slope": 16.6,
-                                              "boundary.free_outflow_rule": "continue", "run.threads": 1}))
+                                              "boundary.free_outflow_rule": "continue", "run.threads": 1,
+                                              "rules.update": "synchronous"}))
     m.step(1500)
     d = m.state.depth()
     assert d[-8:].max() > 100.0  # h.u., against an inlet depth of 10

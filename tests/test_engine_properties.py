@@ -56,6 +56,8 @@ def cases(draw, max_side=7, readings=True):
             "boundary.stress_free_rule": draw(st.sampled_from(["centre", "face"])),
             "boundary.free_outflow_rule": draw(st.sampled_from(["steeper", "continue"])),
         })
+    else:  # the readings every backend has (the synchronous update of the NumPy yardstick)
+        opts["rules.update"] = "synchronous"
     if readings and top in ("inflow_depth", "inflow_height"):
         opts["boundary.inflow_rule"] = draw(st.sampled_from(["ghost", "held"]))
     depth = np.array(draw(st.lists(st.floats(0.0, 30.0), min_size=ny * nx, max_size=ny * nx))).reshape(ny, nx)

@@ -172,7 +172,8 @@ def test_tilted_base_makes_an_incline(kernel):
 
     cfg = load_config(None, overrides={"grid.nx": 1, "grid.ny": 6, "rules.alpha": 0.1, "rules.beta": 0.5,
                                        "rules.nu": 1.0, "rules.base_slope": 4.0, "initial.depth": 1.0,
-                                       "boundary.top": "no_flux", "boundary.bottom": "free_outflow"})
+                                       "boundary.top": "no_flux", "boundary.bottom": "free_outflow",
+                                       "rules.update": "synchronous"})
     m = Model(cfg, kernel=kernel)
     assert np.allclose(m.state.base.ravel() / SCALE, [20, 16, 12, 8, 4, 0])
     d = {}

@@ -13,7 +13,8 @@ from chuteflow.state import State
 
 # an 8 x 8 closed chute fed at a gradient of 1e4 with full memory: the heights grow without bound
 RUNAWAY = ["grid.nx=8", "grid.ny=8", "boundary.top=inflow_gradient", "boundary.inflow_gradient=10000",
-           "boundary.bottom=no_flux", "rules.nu=0", "rules.alpha=1"]
+           "boundary.bottom=no_flux", "rules.nu=0", "rules.alpha=1",
+           "rules.update=synchronous"]
 
 
 def test_exact_sum_matches_python_integers():

@@ -65,6 +65,8 @@ def cases(draw, options=True):
                f"boundary.free_outflow_rule={draw(st.sampled_from(['steeper', 'continue']))}"]
         if top in ("inflow_depth", "inflow_height"):
             ov.append(f"boundary.inflow_rule={draw(st.sampled_from(['ghost', 'held']))}")
+    else:
+        ov.append("rules.update=synchronous")
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     base = Model(cfg).state.base
@@ -152,7 +154,7 @@ def test_bands_and_window_do_not_change_results(case, bands, window):
 
 def _chute(extra=(), n=48):
     ov = [f"grid.nx={n}", f"grid.ny={n + 8}", "initial.kind=fourier", "rules.beta=0.5", "rules.nu=0.3", "rules.g0=2",
-          "rules.delta=1.0", *extra]
+          "rules.delta=1.0", "rules.update=synchronous", *extra]
     cfg = load_config(None, overrides=ov)
     return cfg, Model(cfg).state
 
@@ -219,7 +221,7 @@ def test_threads_identical_above_parallel_threshold(name):
     ny, nx = 272, 256
     assert ny * nx >= compiled.PARALLEL_MIN_CELLS
     ov = [f"grid.nx={nx}", f"grid.ny={ny}", "initial.kind=fourier", "rules.beta=0.5", "rules.nu=0.3", "rules.g0=2",
-          "rules.delta=1.0", *RULE_SETS[name]]
+          "rules.delta=1.0", "rules.update=synchronous", *RULE_SETS[name]]
     if name == "walls_obstacle_inflow":
         ov += ["obstacle.length=60", "obstacle.width=50"]
     cfg = load_config(None, overrides=ov)
@@ -276,7 +278,7 @@ def test_numpy_step_refuses_readings_it_does_not_implement(reading):
 
 
 def test_numpy_backend_refuses_a_reading_set_by_an_event():
-    cfg = load_config(None, overrides=["grid.nx=4", "grid.ny=4", "run.backend=numpy"])
+    cfg = load_config(None, overrides=["grid.nx=4", "grid.ny=4", "run.backend=numpy", "rules.update=synchronous"])
     events = [EventConfig(step=2, parameter="rules.stop_rule", value="total")]
     with pytest.raises(ConfigError, match="rules.stop_rule"):
         Model(cfg.model_copy(update={"events": events}))  # before any step

@@ -182,8 +182,8 @@ def test_reset_and_seed_restart_from_step_zero():
     assert s.model.state.shape == (64, 40)
     # the server steps with its own thread count; the download keeps the configuration's
     assert s.model.config.run.threads == 1 and s.download_config().run.threads == 0
-    s.set("run.threads", "2")
-    assert s.model.config.run.threads == 1 and s.download_config().run.threads == 2
+    s.set("run.threads", "1")  # (more than one is refused under the default sequential update)
+    assert s.model.config.run.threads == 1 and s.download_config().run.threads == 1
 
 
 def test_every_declared_parameter_has_a_control():

@@ -34,9 +34,11 @@ def _claims(result):
 
 
 def test_stall_without_noise_is_nu_over_beta():
+    # the analytic stall slope nu/beta is the synchronous update's: every cell of a row sees the
+    # same slopes (the sequential one is below, see the next test)
     from chuteflow.inclination import measure_stall
 
-    cfg = load_config("chute")
+    cfg = load_config("chute", overrides=["rules.update=synchronous"])
     r = measure_stall(cfg, use_cache=False)
     ref = cfg.rules.nu / cfg.rules.beta
     lo, hi = r["stopping_bracket"]
@@ -51,13 +53,25 @@ def test_stall_without_noise_is_nu_over_beta():
 def test_stall_hysteresis_with_reset_memory_and_rounding():
     from chuteflow.inclination import measure_stall
 
-    reset = measure_stall(load_config("chute", overrides=["rules.stalled_memory=reset"]), use_cache=False)
+    sync = "rules.update=synchronous"  # the analytic values below are the synchronous update's
+    reset = measure_stall(load_config("chute", overrides=["rules.stalled_memory=reset", sync]), use_cache=False)
     beta = 0.07
     # a resting layer forgets its memory: it starts only at 1/beta, hysteresis ~ 1/nu
     assert abs(reset["starting"] - 1.0 / beta) <= 0.003 / beta
     assert reset["starting"] > 1.2 * reset["stopping"]
-    rnd = measure_stall(load_config("chute", overrides=["rules.rounding=round"]), use_cache=False)
+    rnd = measure_stall(load_config("chute", overrides=["rules.rounding=round", sync]), use_cache=False)
     assert abs(rnd["stopping"] - 0.565 / (2 * beta)) <= 0.003 * 0.565 / beta
+
+
+def test_sequential_update_stalls_below_nu_over_beta():
+    # in scan order a cell has already received what the row upstream sent it this step, so a
+    # thinning layer keeps moving to a lower slope than nu/beta (measured 7.517 = 0.931 nu/beta)
+    from chuteflow.inclination import measure_stall
+
+    cfg = load_config("chute", overrides=["rules.update=sequential"])
+    r = measure_stall(cfg, use_cache=False)
+    ref = cfg.rules.nu / cfg.rules.beta
+    assert 0.85 * ref < r["stopping"] < 0.98 * ref
 
 
 def test_stall_with_noise_is_lower():
@@ -269,11 +283,12 @@ def test_fig4_fast(fig4_fast):
     assert first["surface_walk_back_regime"] in ("subsonic", "detached")
     assert first["surface_walk_back_apex_depth"] > 2 * 10
     sweep = [v for k, v in c.items() if k.startswith("subsonic")][0].measured["sweep"]
-    regimes = [s[1] for s in sweep]
-    # what the model does show: the disturbance reaches the inlet at low phi, stands off at high phi
-    assert regimes[0] == "subsonic" and regimes[-1] == "detached"
-    standoffs = [s[2] for s in sweep]
-    assert standoffs[-1] < standoffs[0]
+    # what the model does show: the disturbance reaches the inlet at low phi, stands off at high
+    # phi; below the starting slope the sequential update's inflow stalls (its stall hysteresis)
+    flowing = [s for s in sweep if s[1] != "stalled"]
+    assert [s[1] for s in sweep[:len(sweep) - len(flowing)]] == ["stalled"] * (len(sweep) - len(flowing))
+    assert flowing[0][1] == "subsonic" and flowing[-1][1] == "detached"
+    assert flowing[-1][2] < flowing[0][2]  # the stand-off
     fan = [v for k, v in c.items() if "expansion fan" in k][0]
     assert fan.holds, fan.measured
     assert "chuteflow.sweeps" in r.notes

@@ -92,9 +92,10 @@ def test_fig6_chevrons_at_500_steps_with_the_old_outlet(tmp_path):
     assert early.holds, early.measured
 
 
-def test_fig6_default_no_slip_reading_has_no_chevrons_at_500_steps(tmp_path):
-    # the default no-slip reading (v_y = 0 at the wall points): no line yet at 500 steps
-    res = _run("6", tmp_path, ["boundary.no_slip_rule=zero"])
+def test_fig6_synchronous_update_has_no_chevrons_at_500_steps(tmp_path):
+    # the default no-slip reading (v_y = 0 at the wall points) under the synchronous update: no
+    # line yet at 500 steps (the sequential default has them: test_fig6_chevrons_at_the_captions_500_steps)
+    res = _run("6", tmp_path, ["boundary.no_slip_rule=zero", "rules.update=synchronous"])
     early = _by_start(res, "upstream-pointing (Lambda) chevrons near both walls at the caption's")
     assert early.holds is False
     assert early.measured["lambda_lines"] == {"left": 0, "right": 0}

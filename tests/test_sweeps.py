@@ -251,18 +251,19 @@ def test_resume_skips_finished_points(tmp_path):
 
 def test_restart_with_a_different_sweep_is_refused(tmp_path):
     out = tmp_path / "d.zarr"
-    sweep(base(), {"rules.delta": [0.0]}, measures=["mean_depth"], out=out, executor="serial")
+    sync = {"rules.update": "synchronous"}  # the update that runs on threads (sequential: one)
+    sweep(base(**sync), {"rules.delta": [0.0]}, measures=["mean_depth"], out=out, executor="serial")
     with pytest.raises(ChuteflowError, match="different sweep"):
-        sweep(base(), {"rules.delta": [0.0, 0.1]}, measures=["mean_depth"], out=out, executor="serial")
+        sweep(base(**sync), {"rules.delta": [0.0, 0.1]}, measures=["mean_depth"], out=out, executor="serial")
     with pytest.raises(ChuteflowError, match="different sweep"):
-        sweep(base(), {"rules.delta": [0.0]}, measures=["mean_speed"], out=out, executor="serial")
+        sweep(base(**sync), {"rules.delta": [0.0]}, measures=["mean_speed"], out=out, executor="serial")
     # the compute threads do not change a result: resuming with others is fine
-    sweep(base(**{"run.threads": 2}), {"rules.delta": [0.0]}, measures=["mean_depth"], out=out, executor="serial")
-    ds = sweep(base(), {"rules.delta": [0.0, 0.1]}, measures=["mean_depth"], out=out, executor="serial", overwrite=True)
+    sweep(base(**sync, **{"run.threads": 2}), {"rules.delta": [0.0]}, measures=["mean_depth"], out=out, executor="serial")
+    ds = sweep(base(**sync), {"rules.delta": [0.0, 0.1]}, measures=["mean_depth"], out=out, executor="serial", overwrite=True)
     assert summary(ds)["done"] == 2
     (tmp_path / "plain").mkdir()
     with pytest.raises(ChuteflowError, match="not a sweep store"):
-        sweep(base(), {"rules.delta": [0.0]}, out=tmp_path / "plain", executor="serial")
+        sweep(base(**sync), {"rules.delta": [0.0]}, out=tmp_path / "plain", executor="serial")
 
 
 _KILLED_DRIVER = """

@@ -86,10 +86,11 @@ _MEMO: dict[str, dict] = {}
 
 def _relevant(config: Config) -> dict:
     r, b = config.rules, config.boundary
-    # readings of open points added after the shipped stall values: keyed only when not the
-    # default, so that the keys (and the shipped values) of default configurations stay valid
+    # readings of open points added after the first shipped stall values: keyed only when not
+    # the value those were measured under (_UNKEYED, fixed: a later change of default must not
+    # make a shipped value measured under the old one answer for the new one)
     readings = {k: getattr(sec, k).value for sec, keys in ((r, _READINGS["rules"]), (b, _READINGS["boundary"]))
-                for k in keys if getattr(sec, k) != type(sec).model_fields[k].default}
+                for k in keys if getattr(sec, k).value != _UNKEYED[k]}
     return readings | {
         "alpha": r.alpha, "beta": r.beta, "nu": r.nu, "delta": r.delta,
         "rough_bottom": r.rough_bottom, "rough_rule": r.rough_rule.value if r.rough_bottom else None,
@@ -106,6 +107,10 @@ def _relevant(config: Config) -> dict:
 #: ones read the X edges, which the probe copies
 _READINGS = {"rules": ("stop_rule", "memory", "update"),
              "boundary": ("no_flux_rule", "stress_free_rule", "free_outflow_rule")}
+#: the value of each reading that is left out of the key: the values under which the first
+#: shipped stall inclinations were measured (the defaults until rules.update became sequential)
+_UNKEYED = {"stop_rule": "axis", "memory": "corrected", "update": "synchronous", "no_flux_rule": "toward",
+            "stress_free_rule": "centre", "free_outflow_rule": "steeper"}
 
 
 def BoundaryKindsUseFriction(b) -> bool:  # noqa: N802 - small private predicate

@@ -28,7 +28,7 @@ from chuteflow.config.parameters import SECTIONS
 from chuteflow.sweeps.measures import Measure, Record
 from chuteflow.sweeps.spec import dim_name
 
-#: every reading option of issue 11, its values (default first)
+#: every reading option of issue 11 and its values; :func:`values` puts the declared default first
 OPTIONS = {
     "rules.stop_rule": ("axis", "total"),
     "rules.memory": ("corrected", "raw"),
@@ -47,16 +47,24 @@ NOT_APPLICABLE = {"2": ("boundary.no_flux_rule", "boundary.stress_free_rule", "r
 INTERACTING = ("rules.stop_rule", "rules.memory", "rules.phi_reference", "boundary.inflow_rule")
 
 
+def values(key: str) -> tuple[str, ...]:
+    """The values of a reading option, the default of ``config/parameters.py`` first (so the
+    matrix follows a change of default without an edit here)."""
+    section, name = key.split(".")
+    field = SECTIONS[section].model_fields[name]
+    default = getattr(field.default, "value", field.default)
+    return (default, *(v for v in OPTIONS[key] if v != default))
+
+
 def available() -> tuple[dict, list[str]]:
     """The options this build declares (``{key: values}``) and the keys it does not have."""
     have, missing = {}, []
-    for key, values in OPTIONS.items():
+    for key in OPTIONS:
         section, name = key.split(".")
-        field = SECTIONS[section].model_fields.get(name)
-        if field is None:
+        if SECTIONS[section].model_fields.get(name) is None:
             missing.append(key)
         else:
-            have[key] = values
+            have[key] = values(key)
     return have, missing
 
 
@@ -76,7 +84,7 @@ def _applicable(have: dict, figure: str) -> dict:
 
 
 def _label(reading: dict) -> str:
-    parts = [f"{k.split('.')[1]}={v}" for k, v in reading.items() if v != OPTIONS[k][0]]
+    parts = [f"{k.split('.')[1]}={v}" for k, v in reading.items() if v != values(k)[0]]
     return ", ".join(parts) or "defaults"
 
 
@@ -103,7 +111,7 @@ def _sweep_cells(preset: str, cells: list[dict], *, extra_vary: dict | None = No
         extra = tuple(setup(c)) if setup else ()
         groups.setdefault((tuple(c), extra), []).append(c)
     for (keys, extra), group in groups.items():
-        vary = {k: sorted({c[k] for c in group}, key=OPTIONS[k].index) for k in keys}
+        vary = {k: sorted({c[k] for c in group}, key=values(k).index) for k in keys}
         vary.update(extra_vary or {})
         ov = list(overrides) + list(extra)
         ds = sweep(preset, vary=vary, overrides=ov, measures=measures, out=_store(preset, vary, ov, measures),
