@@ -50,9 +50,8 @@ def test_fig5_velocity_profiles(fig5):
     assert t.holds, t.measured
 
 
-@pytest.mark.xfail(reason="marginal since the free-outflow fix (boundary.free_outflow_rule = steeper): 0.281 "
-                          "against the threshold 0.25 at seed 0; seeds 0-3 give 0.281, 0.135, 0.252, 0.156 "
-                          "(with the old, clogging outlet 0.245, 0.132, 0.200, 0.188)", strict=False)
+# under the default sequential update 0.225, 0.219, 0.232, 0.213 at seeds 0-3 (criterion 0.25);
+# under the synchronous one it was marginal: 0.281, 0.135, 0.252, 0.156 (docs/reproduction.md)
 def test_fig5_spanwise_velocity_near_zero_at_the_extrema(fig5):
     z = _by_start(fig5, "spanwise velocity near zero")
     assert math.isfinite(z.measured["mean_abs_vx_at_extrema_over_max"])
@@ -75,9 +74,8 @@ def test_fig6_chevrons(tmp_path):
 
 
 
-@pytest.mark.xfail(reason="at the caption's 500 steps the line near the third notch (12 rows, the minimum) was "
-                          "found only with the old free-outflow ghost, under which the slow wall flow piled up at "
-                          "the outlet; with the fix no line is detected at 450-550 steps", strict=False)
+# holds under the default sequential update; under the synchronous one no line is detected at
+# 450-550 steps since the free-outflow fix (test_fig6_synchronous_update_has_no_chevrons_at_500_steps)
 def test_fig6_chevrons_at_the_captions_500_steps(tmp_path):
     res = _run("6", tmp_path)
     early = _by_start(res, "upstream-pointing (Lambda) chevrons near both walls at the caption's")
