@@ -6,15 +6,18 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings, strategies as st
 
+from _vocabulary import EVERY_BACKEND, values, readings as draw_readings
+from chuteflow.boundaries import kinds_on
 from chuteflow.config import load_config
 from chuteflow.io import load_checkpoint, save_checkpoint
 from chuteflow.kernels.backends import backend_names, get_backend
 from chuteflow.model import Model
 from chuteflow.state import State
 
-X_KINDS = ["periodic", "no_flux", "stress_free", "wall_friction", "no_slip"]
-TOP_KINDS = ["periodic", "no_flux", "stress_free", "inflow_gradient", "inflow_depth", "inflow_height"]
-BOTTOM_KINDS = ["periodic", "no_flux", "stress_free", "outflow_gradient", "free_outflow"]
+# from the declared table (periodic first): a new kind is drawn without an edit here
+X_KINDS = [k.value for k in kinds_on("left")]
+TOP_KINDS = [k.value for k in kinds_on("top")]
+BOTTOM_KINDS = [k.value for k in kinds_on("bottom")]
 
 
 @st.composite
@@ -33,9 +36,7 @@ def cases(draw, max_side=7, readings=True):
         "rules.delta": draw(st.sampled_from([0.0, 0.0, 0.5, 3.0])),
         "rules.g0": draw(st.sampled_from([0.0, 0.0, 1.0, 4.0])),
         "rules.rough_bottom": draw(st.booleans()),
-        "rules.rough_rule": draw(st.sampled_from(["mirror", "reverse"])),
-        "rules.rounding": draw(st.sampled_from(["trunc", "round"])),
-        "rules.stalled_memory": draw(st.sampled_from(["keep", "reset"])),
+        **{key: draw(st.sampled_from(values(key))) for key in EVERY_BACKEND},
         "rules.wall_friction": draw(st.sampled_from([0.0, 0.5])),
         "boundary.left": left, "boundary.right": right, "boundary.top": top, "boundary.bottom": bottom,
         "boundary.inflow_gradient": draw(st.floats(0.0, 20.0)),
@@ -45,19 +46,7 @@ def cases(draw, max_side=7, readings=True):
         "run.seed": draw(st.integers(0, 2**40)),
     }
     if readings:  # the named readings of open points (a backend may implement the defaults only)
-        opts.update({
-            "rules.solid_landing": draw(st.sampled_from(["walk_back", "deflect"])),
-            "rules.solid_neighbour": draw(st.sampled_from(["own", "surface", "continue"])),
-            "boundary.no_slip_rule": draw(st.sampled_from(["zero", "no_memory"])),
-            "rules.stop_rule": draw(st.sampled_from(["axis", "total"])),
-            "rules.memory": draw(st.sampled_from(["corrected", "raw"])),
-            "rules.update": draw(st.sampled_from(["synchronous", "synchronous", "sequential"])),
-            "boundary.no_flux_rule": draw(st.sampled_from(["toward", "transverse"])),
-            "boundary.stress_free_rule": draw(st.sampled_from(["centre", "face"])),
-            "boundary.free_outflow_rule": draw(st.sampled_from(["steeper", "continue"])),
-        })
-    if readings and top in ("inflow_depth", "inflow_height"):
-        opts["boundary.inflow_rule"] = draw(st.sampled_from(["ghost", "held"]))
+        opts.update(draw_readings(draw, top=top, skip=EVERY_BACKEND))
     depth = np.array(draw(st.lists(st.floats(0.0, 30.0), min_size=ny * nx, max_size=ny * nx))).reshape(ny, nx)
     base_slope = draw(st.sampled_from([0.0, 0.0, 3.0, 12.0]))
     base = base_slope * (ny - 1 - np.arange(ny))[:, None] * np.ones((1, nx))

@@ -10,6 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from _vocabulary import EVERY_BACKEND, edge_pairs, readings, values
 from chuteflow.config import load_config
 from chuteflow.config.parameters import BackendName, EventConfig
 from chuteflow.errors import ConfigError
@@ -19,11 +20,9 @@ from chuteflow.kernels.fixedpoint import SCALE
 from chuteflow.model import Model
 from chuteflow.state import State
 
-X_PAIRS = [("periodic", "periodic")] + [(a, b) for a in ("no_flux", "stress_free", "wall_friction", "no_slip")
-                                        for b in ("no_flux", "stress_free", "wall_friction", "no_slip")]
-Y_PAIRS = [("periodic", "periodic")] + [(a, b) for a in ("no_flux", "stress_free", "inflow_gradient", "inflow_depth",
-                                                         "inflow_height")
-                                        for b in ("no_flux", "stress_free", "outflow_gradient", "free_outflow")]
+# from the declared table: a new kind is drawn without an edit here
+X_PAIRS = edge_pairs("left", "right")
+Y_PAIRS = edge_pairs("top", "bottom")
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -46,25 +45,13 @@ def cases(draw, options=True):
         f"rules.delta={draw(st.sampled_from([0.0, 0.0, 1.0, f(0, 3)]))}",
         f"rules.g0={draw(st.sampled_from([0.0, 1.0, f(-2, 6)]))}",
         f"rules.rough_bottom={str(draw(st.booleans())).lower()}",  # TOML booleans (strict)
-        f"rules.rough_rule={draw(st.sampled_from(['mirror', 'reverse']))}",
-        f"rules.rounding={draw(st.sampled_from(['trunc', 'round']))}",
-        f"rules.stalled_memory={draw(st.sampled_from(['keep', 'reset']))}",
+        *(f"{key}={draw(st.sampled_from(values(key)))}" for key in EVERY_BACKEND),
         f"rules.wall_friction={draw(st.sampled_from([0.0, f(0, 3)]))}",
         f"rules.base_slope={draw(st.sampled_from([0.0, f(-1, 2)]))}",
         f"run.seed={draw(st.integers(0, 2**40))}",
     ]
     if options:  # named readings of open points (the NumPy yardstick implements the defaults)
-        ov += [f"rules.solid_landing={draw(st.sampled_from(['walk_back', 'deflect']))}",
-               f"boundary.no_slip_rule={draw(st.sampled_from(['zero', 'no_memory']))}",
-               f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}",
-               f"rules.stop_rule={draw(st.sampled_from(['axis', 'total']))}",
-               f"rules.memory={draw(st.sampled_from(['corrected', 'raw']))}",
-               f"rules.update={draw(st.sampled_from(['synchronous', 'synchronous', 'sequential']))}",
-               f"boundary.no_flux_rule={draw(st.sampled_from(['toward', 'transverse']))}",
-               f"boundary.stress_free_rule={draw(st.sampled_from(['centre', 'face']))}",
-               f"boundary.free_outflow_rule={draw(st.sampled_from(['steeper', 'continue']))}"]
-        if top in ("inflow_depth", "inflow_height"):
-            ov.append(f"boundary.inflow_rule={draw(st.sampled_from(['ghost', 'held']))}")
+        ov += [f"{key}={value}" for key, value in readings(draw, top=top, skip=EVERY_BACKEND).items()]
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
     base = Model(cfg).state.base

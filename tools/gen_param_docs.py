@@ -11,6 +11,8 @@ import sys
 from enum import Enum
 from pathlib import Path
 
+from chuteflow.config.fields import field_kind
+
 TARGET = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
 
 
@@ -36,9 +38,9 @@ def _bounds(field) -> str:
         for attr, op in (("le", "≤"), ("lt", "<")):
             if getattr(m, attr, None) is not None:
                 hi, hi_op = getattr(m, attr), op
-    ann = field.annotation
-    if isinstance(ann, type) and issubclass(ann, Enum):
-        return " \\| ".join(f"`{e.value}`" for e in ann)
+    kind, enum = field_kind(field)
+    if enum is not None:
+        return " \\| ".join(f"`{e.value}`" for e in enum)
     parts = []
     if lo is not None:
         parts.append(f"{lo_op} {lo:g}" if isinstance(lo, (int, float)) else f"{lo_op} {lo}")
@@ -48,9 +50,9 @@ def _bounds(field) -> str:
 
 
 def _type(field) -> str:
-    ann = field.annotation
-    if isinstance(ann, type) and issubclass(ann, Enum):
+    if field_kind(field)[0] == "choice":
         return "choice"
+    ann = field.annotation
     return getattr(ann, "__name__", str(ann)).replace("typing.", "")
 
 
@@ -93,11 +95,21 @@ def generate() -> str:
         lines.append(f"| `events.{name}` | {kind} | {_fmt(field.default)} | {_bounds(field)} | "
                      f"{units or '—'} | {desc} |")
     lines.append("")
-    from chuteflow.rules import rules_table
+    from chuteflow.boundaries import boundary_table
+    from chuteflow.rules import options_table, rules_table
 
     lines += ["## Rules", "",
               "The rules of one step (`chuteflow.rules`), what each reads and writes, and the parameters",
               "above that each takes. `docs/model.md` states each exactly.", "", rules_table()]
+    lines += ["## Boundary kinds", "",
+              "The declared table of boundary kinds (`chuteflow.boundaries.BoundaryKind`): the integer code",
+              "the backends switch on, the edges a kind may sit on, the `[boundary]` key of its value, what",
+              "the edge cell sees beyond the edge (its ghost) and where a hop across the edge goes (its",
+              "landing), and the readings that apply to it.", "", boundary_table()]
+    lines += ["## Rule options", "",
+              "The declared table of rule options (`chuteflow.rules.OPTIONS`): the values of each reading",
+              "of an open point, the integer code each value is packed as, and the field of",
+              "`StepParams` that carries it to the step.", "", options_table()]
     return "\n".join(lines)
 
 

@@ -15,7 +15,12 @@ from enum import Enum
 
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, model_validator
 
-from chuteflow.boundaries import BoundaryKind, X_ONLY_KINDS, Y_BOTTOM_KINDS, Y_TOP_KINDS
+from chuteflow.boundaries import EDGES, BoundaryKind, kinds_with
+# the rule options are declared, with their codes, in chuteflow.rules (one table); re-exported here
+from chuteflow.rules import (  # noqa: F401
+    FreeOutflowRule, Incline, InflowRule, Memory, NoFluxRule, NoSlipRule, PhiReference, RoughRule, Rounding,
+    SolidLanding, SolidNeighbour, StalledMemory, StopRule, StressFreeRule, Update,
+)
 
 
 def _p(default, doc: str, units: str = "1", **bounds):
@@ -35,82 +40,6 @@ class GridConfig(_Section):
 
     nx: int = _p(64, "number of cells across the chute (X, cross-stream)", "cells", ge=1, le=16384)
     ny: int = _p(64, "number of cells along the chute (Y, streamwise, +Y downhill)", "cells", ge=1, le=16384)
-
-
-class Rounding(str, Enum):
-    trunc = "trunc"
-    round = "round"
-
-
-class RoughRule(str, Enum):
-    mirror = "mirror"
-    reverse = "reverse"
-
-
-class StalledMemory(str, Enum):
-    keep = "keep"
-    reset = "reset"
-
-
-class SolidLanding(str, Enum):
-    walk_back = "walk_back"
-    deflect = "deflect"
-
-
-class SolidNeighbour(str, Enum):
-    own = "own"
-    surface = "surface"
-    continue_ = "continue"
-
-
-class NoSlipRule(str, Enum):
-    zero = "zero"
-    no_memory = "no_memory"
-
-
-class StopRule(str, Enum):
-    axis = "axis"
-    total = "total"
-
-
-class Memory(str, Enum):
-    corrected = "corrected"
-    raw = "raw"
-
-
-class Update(str, Enum):
-    synchronous = "synchronous"
-    sequential = "sequential"
-
-
-class InflowRule(str, Enum):
-    ghost = "ghost"
-    held = "held"
-
-
-class NoFluxRule(str, Enum):
-    toward = "toward"
-    transverse = "transverse"
-
-
-class StressFreeRule(str, Enum):
-    centre = "centre"
-    face = "face"
-
-
-class FreeOutflowRule(str, Enum):
-    steeper = "steeper"
-    continue_ = "continue"
-
-
-class Incline(str, Enum):
-    base = "base"
-    body_force = "body_force"
-
-
-class PhiReference(str, Enum):
-    stall = "stall"
-    repose = "repose"
 
 
 class RulesConfig(_Section):
@@ -176,21 +105,16 @@ class BoundaryConfig(_Section):
             pa, pb = getattr(self, a), getattr(self, b)
             if (pa is BoundaryKind.periodic) != (pb is BoundaryKind.periodic):
                 raise ValueError(f"boundary.{a} = '{pa.value}' and boundary.{b} = '{pb.value}': periodic must be set on both opposite edges")
-        for edge in ("left", "right"):
+        for edge in EDGES:  # where each kind may sit: its row of the table in chuteflow.boundaries
             kind = getattr(self, edge)
-            if kind in Y_TOP_KINDS or kind in Y_BOTTOM_KINDS:
-                raise ValueError(f"boundary.{edge} = '{kind.value}': inflow/outflow kinds are allowed only on the top/bottom edges")
-        for edge, allowed_extra in (("top", Y_TOP_KINDS), ("bottom", Y_BOTTOM_KINDS)):
-            kind = getattr(self, edge)
-            if kind in X_ONLY_KINDS:
-                raise ValueError(f"boundary.{edge} = '{kind.value}': wall kinds are allowed only on the left/right edges")
-            other = Y_BOTTOM_KINDS if edge == "top" else Y_TOP_KINDS
-            if kind in other:
-                where = "bottom" if edge == "top" else "top"
-                raise ValueError(f"boundary.{edge} = '{kind.value}': this kind is allowed only on the {where} edge")
-        if self.inflow_rule is InflowRule.held and self.top not in (BoundaryKind.inflow_depth, BoundaryKind.inflow_height):
+            if edge not in kind.edges:
+                where = "/".join(e for e in EDGES if e in kind.edges)
+                raise ValueError(f"boundary.{edge} = '{kind.value}': this kind is allowed only on the {where} edge"
+                                 + ("s" if len(kind.edges) > 1 else ""))
+        held = kinds_with("boundary.inflow_rule")
+        if self.inflow_rule is InflowRule.held and self.top not in held:
             raise ValueError(f"boundary.inflow_rule = 'held' holds row 0 at a depth or a height: boundary.top must be "
-                             f"'inflow_depth' or 'inflow_height', not '{self.top.value}'")
+                             f"{' or '.join(repr(k.value) for k in held)}, not '{self.top.value}'")
         return self
 
 

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from chuteflow.boundaries import CODES, BoundaryKind
+from chuteflow.rules import OPTION_FIELDS
 from chuteflow.kernels.fixedpoint import scalar_to_fixed
 
 # indices into the packed parameter arrays handed to the compiled kernel
@@ -44,9 +45,10 @@ class StepParams:
     body: float
     wall_friction: float
     rough: bool
+    # the codes of the rule options (chuteflow.rules), by their StepParams field:
     rough_rule: int      # 0 mirror, 1 reverse
     rounding: int        # 0 trunc, 1 round half away from zero
-    stall_reset: bool
+    stall_reset: int     # rules.stalled_memory: 0 keep, 1 reset
     left: int
     right: int
     top: int
@@ -57,13 +59,13 @@ class StepParams:
     solid_landing: int = 0   # 0 walk back, 1 deflect along the obstacle face
     no_slip_rule: int = 0    # 0 v_y = 0 at no-slip wall cells, 1 no velocity memory there
     solid_neighbour: int = 0  # 0 own height, 1 its empty surface (= base), 2 its base + own depth
-    stop_total: bool = False  # rules.stop_rule = 'total': a cell also moves while hop(beta (|v_x| + |v_y|)) >= 1
-    memory_raw: bool = False  # rules.memory = 'raw': the memory carried to the next step is g, not v
-    sequential: bool = False  # rules.update = 'sequential': in place, in scan order, one thread
-    inflow_held: bool = False  # boundary.inflow_rule = 'held': row 0 reset to B + inflow_q each step
-    no_flux_transverse: bool = False  # boundary.no_flux_rule = 'transverse': wall cells' component across it = 0
-    stress_free_face: bool = False  # boundary.stress_free_rule = 'face': mirror about the edge cell's face
-    outflow_continue: bool = False  # boundary.free_outflow_rule = 'continue': the old, clogging ghost
+    stop_total: int = 0  # rules.stop_rule = 'total': a cell also moves while hop(beta (|v_x| + |v_y|)) >= 1
+    memory_raw: int = 0  # rules.memory = 'raw': the memory carried to the next step is g, not v
+    sequential: int = 0  # rules.update = 'sequential': in place, in scan order, one thread
+    inflow_held: int = 0  # boundary.inflow_rule = 'held': row 0 reset to B + inflow_q each step
+    no_flux_transverse: int = 0  # boundary.no_flux_rule = 'transverse': wall cells' component across it = 0
+    stress_free_face: int = 0  # boundary.stress_free_rule = 'face': mirror about the edge cell's face
+    outflow_continue: int = 0  # boundary.free_outflow_rule = 'continue': the old, clogging ghost
 
     @property
     def generic(self) -> bool:
@@ -73,33 +75,19 @@ class StepParams:
 
     @classmethod
     def from_config(cls, config) -> "StepParams":
+        """The step's numbers from ``config``: each rule option's code goes to its field
+        (``chuteflow.rules.OPTION_FIELDS``), each edge's kind to its code, and the inlet value
+        is the ``[boundary]`` key its kind's row names (``chuteflow.boundaries``)."""
         r, b = config.rules, config.boundary
-        top = b.top
-        if top is BoundaryKind.inflow_gradient:
-            inflow = b.inflow_gradient
-        elif top is BoundaryKind.inflow_depth:
-            inflow = b.inflow_depth
-        elif top is BoundaryKind.inflow_height:
-            inflow = b.inflow_height
-        else:
-            inflow = 0.0
+        codes = {field: _key(config, key).code for key, field in OPTION_FIELDS.items()}
+        inflow = _key(config, b.top.value_key) if b.top.value_key else 0.0
         return cls(
             alpha=float(r.alpha), beta=float(r.beta), keep=1.0 - float(r.nu), delta=float(r.delta),
             body=float(r.g0) * float(r.g0_scale), wall_friction=float(r.wall_friction),
-            rough=bool(r.rough_bottom), rough_rule=0 if r.rough_rule.value == "mirror" else 1,
-            rounding=0 if r.rounding.value == "trunc" else 1,
-            stall_reset=r.stalled_memory.value == "reset",
-            left=CODES[b.left], right=CODES[b.right], top=CODES[top], bottom=CODES[b.bottom],
+            rough=bool(r.rough_bottom),
+            left=b.left.code, right=b.right.code, top=b.top.code, bottom=b.bottom.code,
             inflow_q=scalar_to_fixed(inflow), outflow_q=scalar_to_fixed(b.outflow_gradient),
-            seed=int(config.run.seed),
-            solid_landing=LAND_WALK_BACK if r.solid_landing.value == "walk_back" else LAND_DEFLECT,
-            no_slip_rule=NO_SLIP_ZERO if b.no_slip_rule.value == "zero" else NO_SLIP_NO_MEMORY,
-            solid_neighbour={"own": SOLID_SEEN_OWN, "surface": SOLID_SEEN_SURFACE,
-                             "continue": SOLID_SEEN_CONTINUE}[r.solid_neighbour.value],
-            stop_total=r.stop_rule.value == "total", memory_raw=r.memory.value == "raw",
-            sequential=r.update.value == "sequential", inflow_held=b.inflow_rule.value == "held",
-            no_flux_transverse=b.no_flux_rule.value == "transverse", stress_free_face=b.stress_free_rule.value == "face",
-            outflow_continue=b.free_outflow_rule.value == "continue",
+            seed=int(config.run.seed), **codes,
         )
 
     def packed(self) -> tuple[np.ndarray, np.ndarray]:
@@ -121,6 +109,12 @@ class StepParams:
         i[I_INFLOW_HELD], i[I_NO_FLUX_TRANSVERSE] = int(self.inflow_held), int(self.no_flux_transverse)
         i[I_OUTFLOW_CONTINUE] = int(self.outflow_continue)
         return f, i
+
+
+def _key(config, key: str):
+    """The value of ``config`` at ``key`` ("section.name")."""
+    section, _, name = key.partition(".")
+    return getattr(getattr(config, section), name)
 
 
 def check_kernel_arrays(Z, B, solid, vx, vy, vin, fp=None, ip=None) -> None:

@@ -4,9 +4,9 @@ one control per declared parameter, with its bounds, units and doc, and when a c
 from __future__ import annotations
 
 from enum import Enum
-from typing import get_origin
 
 from chuteflow.config.loading import field_bounds
+from chuteflow.config.fields import field_kind
 from chuteflow.config.parameters import EVENT_SECTIONS, SECTIONS
 
 #: keys the page may not set: they name files on the server's disk
@@ -26,18 +26,10 @@ def applies(key: str) -> str:
 
 
 def _kind(field) -> tuple[str, list | None]:
-    ann = field.annotation
-    if isinstance(ann, type) and issubclass(ann, Enum):
-        return "choice", [e.value for e in ann]
-    if ann is bool:
-        return "bool", None
-    if ann is int:
-        return "int", None
-    if ann is float:
-        return "float", None
-    if get_origin(ann) is list:
-        return "list", None
-    return "str", None
+    kind, enum = field_kind(field)
+    if enum is not None:
+        return kind, [e.value for e in enum]
+    return ("str" if kind == "other" else kind), None
 
 
 def _slider_range(kind: str, lo, hi, default) -> tuple[float, float] | None:

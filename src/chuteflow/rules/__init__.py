@@ -10,7 +10,144 @@ and of the rules line of a model's summary, and the tests check that every param
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import Enum
 from typing import Callable
+
+
+class RuleOption(str, Enum):
+    """A reading of an open point of the paper: one value of a rule option, with its integer code.
+
+    Each subclass below is one row of the declared table of rule options: its ``key`` (the
+    configuration key), ``field`` (the :class:`~chuteflow.kernels.StepParams` field that carries
+    its code to the backends; ``None`` for an option resolved before the step, such as
+    ``rules.incline``) and its values, each with the code the kernels switch on (never
+    renumbered). The configuration's enums, the packing, the docs table and the tests'
+    hypothesis strategies are derived from it: a new value is one line here plus its rule.
+    """
+
+    code: int
+
+    def __new__(cls, value: str, code: int) -> "RuleOption":
+        obj = str.__new__(cls, value)
+        obj._value_ = value
+        obj.code = code
+        return obj
+
+
+#: the declared rule options, by configuration key (filled by :func:`_option`)
+OPTIONS: dict[str, type[RuleOption]] = {}
+#: the StepParams field of each option that reaches the step
+OPTION_FIELDS: dict[str, str] = {}
+
+
+def _option(key: str, field: str | None):
+    def register(cls: type[RuleOption]) -> type[RuleOption]:
+        OPTIONS[key] = cls
+        if field is not None:
+            OPTION_FIELDS[key] = field
+        return cls
+    return register
+
+
+@_option("rules.rough_rule", "rough_rule")
+class RoughRule(RuleOption):
+    mirror = "mirror", 0
+    reverse = "reverse", 1
+
+
+@_option("rules.rounding", "rounding")
+class Rounding(RuleOption):
+    trunc = "trunc", 0
+    round = "round", 1
+
+
+@_option("rules.stalled_memory", "stall_reset")
+class StalledMemory(RuleOption):
+    keep = "keep", 0
+    reset = "reset", 1
+
+
+@_option("rules.solid_landing", "solid_landing")
+class SolidLanding(RuleOption):
+    walk_back = "walk_back", 0
+    deflect = "deflect", 1
+
+
+@_option("rules.solid_neighbour", "solid_neighbour")
+class SolidNeighbour(RuleOption):
+    own = "own", 0
+    surface = "surface", 1
+    continue_ = "continue", 2
+
+
+@_option("boundary.no_slip_rule", "no_slip_rule")
+class NoSlipRule(RuleOption):
+    zero = "zero", 0
+    no_memory = "no_memory", 1
+
+
+@_option("rules.stop_rule", "stop_total")
+class StopRule(RuleOption):
+    axis = "axis", 0
+    total = "total", 1
+
+
+@_option("rules.memory", "memory_raw")
+class Memory(RuleOption):
+    corrected = "corrected", 0
+    raw = "raw", 1
+
+
+@_option("rules.update", "sequential")
+class Update(RuleOption):
+    synchronous = "synchronous", 0
+    sequential = "sequential", 1
+
+
+@_option("boundary.inflow_rule", "inflow_held")
+class InflowRule(RuleOption):
+    ghost = "ghost", 0
+    held = "held", 1
+
+
+@_option("boundary.no_flux_rule", "no_flux_transverse")
+class NoFluxRule(RuleOption):
+    toward = "toward", 0
+    transverse = "transverse", 1
+
+
+@_option("boundary.stress_free_rule", "stress_free_face")
+class StressFreeRule(RuleOption):
+    centre = "centre", 0
+    face = "face", 1
+
+
+@_option("boundary.free_outflow_rule", "outflow_continue")
+class FreeOutflowRule(RuleOption):
+    steeper = "steeper", 0
+    continue_ = "continue", 1
+
+
+@_option("rules.incline", None)
+class Incline(RuleOption):
+    base = "base", 0
+    body_force = "body_force", 1
+
+
+@_option("rules.phi_reference", None)
+class PhiReference(RuleOption):
+    stall = "stall", 0
+    repose = "repose", 1
+
+
+def options_table() -> str:
+    """The Markdown table of the rule options and their codes (part of ``docs/parameters.md``)."""
+    lines = ["| option | values (code) | carried to the step as |", "|---|---|---|"]
+    for key, cls in OPTIONS.items():
+        values = ", ".join(f"`{v.value}` ({v.code})" for v in cls)
+        field = f"`StepParams.{OPTION_FIELDS[key]}`" if key in OPTION_FIELDS else "— (resolved before the step)"
+        lines.append(f"| `{key}` | {values} | {field} |")
+    return "\n".join(lines) + "\n"
 
 
 @dataclass(frozen=True)
@@ -94,4 +231,4 @@ def rules_table() -> str:
     return "\n".join(lines) + "\n"
 
 
-__all__ = ["Rule", "RULES", "active_rules", "rules_table"]
+__all__ = ["Rule", "RULES", "active_rules", "rules_table", "RuleOption", "OPTIONS", "OPTION_FIELDS", "options_table"]

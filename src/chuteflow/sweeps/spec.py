@@ -28,6 +28,7 @@ from typing import Any, Iterable, Iterator, Mapping, Sequence
 import numpy as np
 
 from chuteflow.config import SECTIONS, Config, load_config
+from chuteflow.config.fields import field_kind
 from chuteflow.config.loading import parse_value
 from chuteflow.errors import ConfigError
 
@@ -81,17 +82,12 @@ def _field_kind(key: str) -> tuple[str, type | None]:
         raise ConfigError(f"vary key '{key}' is unknown; allowed keys in [{section}]: {', '.join(fields)}")
     if key in FORBIDDEN:
         raise ConfigError(f"vary {key}: {FORBIDDEN[key]}")
+    kind, enum_cls = field_kind(fields[name])
+    if kind == "choice":
+        return "str", enum_cls
+    if kind in ("bool", "int", "float", "str"):
+        return kind, None
     ann = fields[name].annotation
-    if isinstance(ann, type) and issubclass(ann, enum.Enum):
-        return "str", ann
-    if ann is bool:
-        return "bool", None
-    if ann is int:
-        return "int", None
-    if ann is float:
-        return "float", None
-    if ann is str:
-        return "str", None
     origin = typing.get_origin(ann)
     raise ConfigError(f"vary {key}: parameters of type {getattr(origin, '__name__', ann)} cannot be varied "
                       "(only numbers, booleans, strings and choices)")

@@ -1,0 +1,88 @@
+"""The declared tables of boundary kinds (chuteflow.boundaries) and rule options (chuteflow.rules)
+and what is derived from them: validation, codes, packing, docs."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from chuteflow.boundaries import EDGES, BoundaryKind, boundary_table, kinds_on
+from chuteflow.config import load_config
+from chuteflow.config.parameters import SECTIONS
+from chuteflow.errors import ConfigError
+from chuteflow.kernels.params import STRESS_FREE_FACE, StepParams
+from chuteflow.rules import OPTION_FIELDS, OPTIONS, RuleOption, options_table
+
+# the kernels' codes: written into checkpoints and switched on by every backend, never renumbered
+PINNED_KINDS = {"periodic": 0, "no_flux": 1, "stress_free": 2, "wall_friction": 3, "no_slip": 4,
+                "inflow_gradient": 5, "inflow_depth": 6, "inflow_height": 7, "outflow_gradient": 8,
+                "free_outflow": 9}
+
+
+def test_kind_codes_are_unique_and_keep_their_historic_values():
+    codes = [k.code for k in BoundaryKind]
+    assert len(set(codes)) == len(codes)
+    assert STRESS_FREE_FACE not in codes
+    for name, code in PINNED_KINDS.items():
+        assert BoundaryKind(name).code == code
+
+
+def test_every_kind_row_is_complete():
+    for k in BoundaryKind:
+        assert k.edges and k.edges <= set(EDGES), k
+        assert k.ghost and k.landing, k
+        if k.value_key is not None:
+            section, _, name = k.value_key.partition(".")
+            assert name in SECTIONS[section].model_fields, k
+        for option in k.options:
+            assert option in OPTIONS, (k, option)
+
+
+def test_every_option_of_the_configuration_is_in_the_table_and_reaches_its_field():
+    declared = {f"{s}.{n}" for s, model in SECTIONS.items() for n, f in model.model_fields.items()
+                if isinstance(f.annotation, type) and issubclass(f.annotation, RuleOption)}
+    assert declared == set(OPTIONS)
+    fields = {f.name for f in dataclasses.fields(StepParams)}
+    for key, cls in OPTIONS.items():
+        codes = [v.code for v in cls]
+        assert len(set(codes)) == len(codes), key
+        assert OPTION_FIELDS.get(key, "rough_rule") in fields, key
+    for key, field in OPTION_FIELDS.items():  # each value's code is what the step receives
+        for v in OPTIONS[key]:
+            over = {key: v.value}
+            if key == "boundary.inflow_rule":
+                over.update({"boundary.top": "inflow_depth", "boundary.bottom": "free_outflow"})
+            assert getattr(StepParams.from_config(load_config(None, overrides=over)), field) == v.code
+
+
+@pytest.mark.parametrize("edge", EDGES)
+def test_validation_follows_the_edges_of_each_row(edge):
+    opposite = {"left": "right", "right": "left", "top": "bottom", "bottom": "top"}[edge]
+    for k in BoundaryKind:
+        if k is BoundaryKind.periodic:
+            continue
+        other = kinds_on(opposite)[1]  # a non-periodic kind of the opposite edge
+        over = {f"boundary.{edge}": k.value, f"boundary.{opposite}": other.value}
+        if edge in k.edges:
+            assert getattr(load_config(None, overrides=over).boundary, edge) is k
+        else:
+            with pytest.raises(ConfigError, match=f"boundary.{edge} = '{k.value}': this kind is allowed only"):
+                load_config(None, overrides=over)
+
+
+def test_the_inlet_value_packed_is_the_key_of_the_top_kind():
+    for k in kinds_on("top"):
+        if k.value_key is None:
+            continue
+        over = {"boundary.top": k.value, "boundary.bottom": "free_outflow", k.value_key: 3.5}
+        assert StepParams.from_config(load_config(None, overrides=over)).inflow_q == int(3.5 * 2**24)
+
+
+def test_docs_tables_list_every_kind_and_every_value():
+    kinds, options = boundary_table(), options_table()
+    for k in BoundaryKind:
+        assert f"| `{k.value}` | {k.code} |" in kinds
+    for key, cls in OPTIONS.items():
+        for v in cls:
+            assert f"`{v.value}` ({v.code})" in options, key
