@@ -241,9 +241,10 @@ def test_an_inclination_given_as_an_angle_is_phi():
     import chuteflow
     from chuteflow.errors import ConfigError
 
-    a = chuteflow.Model(chuteflow.load_config("chute", overrides=["rules.angle_deg=33", "rules.stop_angle_deg=30"]))
+    a = chuteflow.Model(chuteflow.resolve_config(
+        chuteflow.load_config("chute", overrides=["rules.angle_deg=33", "rules.stop_angle_deg=30"])))
     phi = math.tan(math.radians(33)) / math.tan(math.radians(30))
-    b = chuteflow.Model(chuteflow.load_config("chute", overrides=[f"rules.phi={phi!r}"]))
+    b = chuteflow.Model(chuteflow.resolve_config(chuteflow.load_config("chute", overrides=[f"rules.phi={phi!r}"])))
     assert a.config.rules.base_slope == pytest.approx(b.config.rules.base_slope) and a.config.rules.base_slope > 0
     with pytest.raises(ConfigError):
         chuteflow.load_config("chute", overrides=["rules.angle_deg=33"])

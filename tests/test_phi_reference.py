@@ -4,6 +4,7 @@ repose 1/beta of section 2)."""
 import pytest
 
 from chuteflow.config import load_config
+from chuteflow.resolve import resolve_config
 from chuteflow.inclination import reference_inclination, resolve_incline, stall_inclination
 from chuteflow.model import Model
 
@@ -21,8 +22,8 @@ def test_repose_is_one_over_beta():
     assert reference_inclination(cfg) == pytest.approx(1 / 0.07)
     assert resolve_incline(cfg).rules.base_slope == pytest.approx(1.09 / 0.07)
     # the model is built on that base: row 0 lies (ny - 1) * 1.09/beta above the outlet row
-    m = Model(load_config("fig4", overrides=["rules.phi=1.09", "rules.phi_reference=repose",
-                                             "grid.nx=8", "grid.ny=8", "obstacle.kind=none"]))
+    m = Model(resolve_config(load_config("fig4", overrides=["rules.phi=1.09", "rules.phi_reference=repose",
+                                                            "grid.nx=8", "grid.ny=8", "obstacle.kind=none"])))
     assert m.state.base[0, 0] - m.state.base[-1, 0] == pytest.approx(7 * 1.09 / 0.07 * 2**24, rel=1e-9)
 
 

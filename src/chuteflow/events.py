@@ -21,48 +21,18 @@ What an event does to the state (the only two edits; everything else is in the s
 
 from __future__ import annotations
 
-from typing import Any, Iterable
+from typing import Callable, Iterable
 
 import numpy as np
 
-from chuteflow.config import Config, apply_overrides, config_from_dict
+from chuteflow.config import Config
+# checking the events is part of validating a configuration (chuteflow.config); kept importable here
+from chuteflow.config.loading import changed_config, check_events, without_events  # noqa: F401
 from chuteflow.config.parameters import EditKind, EventConfig
 from chuteflow.errors import ConfigError
 from chuteflow.geometry import tilted_base
 from chuteflow.kernels.fixedpoint import to_fixed
 from chuteflow.state import State
-
-
-def without_events(config: Config) -> Config:
-    return config.model_copy(update={"events": []}) if config.events else config
-
-
-def changed_config(config: Config, parameter: str, value: Any) -> Config:
-    """``config`` (its events left out) with one parameter changed, validated exactly as a
-    ``--set section.key=value`` override is: a bad value raises the same one-line ConfigError."""
-    data = without_events(config).to_dict()
-    return config_from_dict(apply_overrides(data, {parameter: value}))
-
-
-def check_events(config: Config) -> None:
-    """Each event is valid where it applies: steps in order, cells on the grid, and every
-    parameter change valid in the configuration it produces (one-line ConfigError naming it)."""
-    ny, nx = config.grid.ny, config.grid.nx
-    live = without_events(config)
-    last = 0
-    for i, ev in enumerate(config.events):
-        where = f"events[{i}] (step {ev.step})"
-        if ev.step < last:
-            raise ConfigError(f"{where}: events must be in step order (the one before is at step {last})")
-        last = ev.step
-        for y, x in ev.cells:
-            if not (0 <= y < ny and 0 <= x < nx):
-                raise ConfigError(f"{where}: cell (y={y}, x={x}) is outside the grid (ny, nx) = ({ny}, {nx})")
-        if ev.parameter:
-            try:
-                live = changed_config(live, ev.parameter, ev.value)
-            except ConfigError as exc:
-                raise ConfigError(f"{where}: {exc}") from None
 
 
 def edit_obstacle(state: State, kind: EditKind, cells: Iterable[tuple[int, int]]) -> int:
@@ -95,21 +65,24 @@ def retilt(state: State, base_slope: float) -> None:
     state.base = new
 
 
-def apply_event(config: Config, state: State | None, event: EventConfig) -> tuple[Config, int]:
+def apply_event(config: Config, state: State | None, event: EventConfig, *,
+                resolve: Callable[[Config], Config] | None = None) -> tuple[Config, int]:
     """The live configuration after ``event`` and the volume the event removed. ``config`` is the
     live (resolved, event-free) configuration; ``state`` is edited in place, or left alone when
-    ``None`` (a checkpoint already holds the edits of the events before it)."""
+    ``None`` (a checkpoint already holds the edits of the events before it). With ``rules.phi``
+    set, the tilt is resolved again by ``resolve`` (:func:`chuteflow.resolve_config`, handed
+    down by the caller: events sit below the calibration, which builds models)."""
     if event.obstacle is not EditKind.none:
         return config, (edit_obstacle(state, event.obstacle, event.cells) if state is not None else 0)
     new = changed_config(config, event.parameter, event.value)
     if new.rules.phi > 0:
-        from chuteflow.inclination import resolve_incline
-
+        if resolve is None:
+            raise ConfigError(f"{event.parameter} = {event.value!r} at step {event.step} changes a configuration "
+                              "with rules.phi set: the model needs resolve=chuteflow.resolve_config to resolve it")
         try:
-            new = resolve_incline(new)
-        except RuntimeError as exc:  # the stall protocol finds no stall for these rules
-            raise ConfigError(f"rules.phi = {new.rules.phi} cannot be resolved after {event.parameter} = "
-                              f"{event.value!r}: {exc}") from None
+            new = resolve(new)
+        except ConfigError as exc:
+            raise ConfigError(f"{exc} (after {event.parameter} = {event.value!r})") from None
     if state is not None and new.rules.base_slope != config.rules.base_slope:
         retilt(state, new.rules.base_slope)
     return new, 0

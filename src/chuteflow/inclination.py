@@ -57,9 +57,10 @@ Caching
 -------
 Results are keyed by a hash of the rule parameters that matter (the list in :func:`stall_key`)
 and of the protocol settings. Lookup order: this process's memory, the shipped table
-``chuteflow/data/stall_inclinations.json``, the disk cache (``$CHUTEFLOW_CACHE`` or
-``~/.cache/chuteflow``, file ``stall/<key>.json``, written atomically); else measured and
-written to the disk cache.
+``chuteflow/data/stall_inclinations.json``, the disk cache (``$CHUTEFLOW_CACHE`` or the
+platform's cache folder, ``platformdirs.user_cache_dir("chuteflow")``; file
+``stall/<key>.json``, written atomically); else measured and written to the disk cache.
+``CHUTEFLOW_NO_CACHE=1`` turns the disk cache off (nothing read or written there).
 """
 
 from __future__ import annotations
@@ -70,6 +71,8 @@ import os
 import tempfile
 from importlib import resources
 from pathlib import Path
+
+import platformdirs
 
 
 from chuteflow.config import Config, config_from_dict
@@ -132,9 +135,12 @@ def stall_key(config: Config, protocol: dict | None = None) -> str:
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
-def cache_dir() -> Path:
+def cache_dir() -> Path | None:
+    """The folder of the disk cache; ``None`` when ``CHUTEFLOW_NO_CACHE`` turns it off."""
+    if os.environ.get("CHUTEFLOW_NO_CACHE", "").strip().lower() not in ("", "0", "false", "no"):
+        return None
     env = os.environ.get("CHUTEFLOW_CACHE")
-    root = Path(env) if env else Path.home() / ".cache" / "chuteflow"
+    root = Path(env) if env else Path(platformdirs.user_cache_dir("chuteflow", appauthor=False))
     return root / "stall"
 
 
@@ -150,7 +156,10 @@ def _shipped() -> dict:
 
 
 def _read_cache(key: str) -> dict | None:
-    f = cache_dir() / f"{key}.json"
+    d = cache_dir()
+    if d is None:
+        return None
+    f = d / f"{key}.json"
     try:
         return json.loads(f.read_text())
     except (OSError, ValueError):
@@ -159,6 +168,8 @@ def _read_cache(key: str) -> dict | None:
 
 def _write_cache(key: str, result: dict) -> None:
     d = cache_dir()
+    if d is None:
+        return
     try:
         d.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{key}.", suffix=".tmp")
@@ -396,21 +407,21 @@ def describe_protocol() -> str:
             "0.2% of nu/beta; starting: the same from a flat layer at rest, tilted up. phi uses stopping.")
 
 
-def stall_inclination(config: Config) -> float:
-    """The stopping inclination phi refers to (cached)."""
-    return float(measure_stall(config)["stopping"])
+def stall_inclination(config: Config, *, cache: bool = True) -> float:
+    """The stopping inclination phi refers to (cached unless ``cache`` is False)."""
+    return float(measure_stall(config, use_cache=cache)["stopping"])
 
 
-def reference_inclination(config: Config) -> float:
+def reference_inclination(config: Config, *, cache: bool = True) -> float:
     """The inclination ``phi = 1`` means: the measured stopping inclination
     (``rules.phi_reference = "stall"``) or the angle of repose of section 2, ``1/beta``
     (``"repose"``: the slope below which ``int(beta * slope) = 0``, whatever the memory does)."""
     if config.rules.phi_reference.value == "repose":
         return 1.0 / float(config.rules.beta)
-    return stall_inclination(config)
+    return stall_inclination(config, cache=cache)
 
 
-def resolve_incline(config: Config) -> Config:
+def resolve_incline(config: Config, *, cache: bool = True) -> Config:
     """``config`` with the inclination its ``rules.phi`` asks for: ``rules.base_slope`` (incline =
     "base") or ``rules.g0`` (incline = "body_force", so that g0 * g0_scale = phi * reference, the
     reference being the stopping inclination or 1/beta, :func:`reference_inclination`).
@@ -428,7 +439,7 @@ def resolve_incline(config: Config) -> Config:
         config = config.model_copy(update={"rules": r})
     if r.phi <= 0:
         return config
-    s = r.phi * reference_inclination(config)
+    s = r.phi * reference_inclination(config, cache=cache)
     if r.incline.value == "base":
         rules = r.model_copy(update={"base_slope": float(s)})
     else:

@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 from pathlib import Path
+from typing import Callable
 
 import numpy as np
 
 from chuteflow.config import Config, load_config
+from chuteflow.config.loading import needs_resolving
 from chuteflow.errors import ConfigError, StateError
 from chuteflow.geometry import initial_depth, obstacle_mask, tilted_base
 from chuteflow.kernels import StepParams
@@ -122,21 +124,27 @@ class Model:
     ``backend`` names another for this model, ``kernel`` is its older name.
     ``depth``, ``base``, ``solid`` (NumPy arrays, shape (ny, nx)): geometry made in Python,
     in place of the configuration's initial depth, tilted base and obstacle mask
-    (:func:`build_state`).
+    (:func:`build_state`). ``config`` must be resolved (:func:`chuteflow.resolve_config`: a
+    ``rules.phi`` turned into its tilt); ``resolve`` (that function) lets an event that changes
+    the rules of such a configuration resolve it again.
 
-    >>> m = Model(load_config("fig2"))          # doctest: +SKIP
+    >>> m = Model(resolve_config(load_config("fig2")))   # doctest: +SKIP
     >>> m.step(100); m.state.budget().error      # doctest: +SKIP
     0
     """
 
     def __init__(self, config: Config | None = None, *, state: State | None = None, backend: str | None = None,
-                 kernel: str | None = None, depth=None, base=None, solid=None):
+                 kernel: str | None = None, depth: np.ndarray | None = None, base: np.ndarray | None = None,
+                 solid: np.ndarray | None = None, resolve: Callable[[Config], Config] | None = None) -> None:
         config = config if config is not None else load_config()
-        if config.rules.phi > 0 or config.rules.angle_deg > 0:
-            from chuteflow.inclination import resolve_incline
-
-            config = resolve_incline(config)
+        if needs_resolving(config):  # the model never calibrates: that is the explicit resolve step
+            r = config.rules
+            given = f"rules.angle_deg = {r.angle_deg}" if r.angle_deg > 0 else f"rules.phi = {r.phi}"
+            raise ConfigError(f"{given} is not resolved into a tilt yet: build the model from "
+                              "chuteflow.resolve_config(config) (the CLI and Simulation do it)")
         self.config = config
+        #: re-resolves the inclination after an event changes the rules (chuteflow.resolve_config)
+        self.resolve = resolve
         #: the configuration the step uses now: ``config`` with the events applied so far
         self.live_config = config.model_copy(update={"events": []}) if config.events else config
         self._next_event = 0
@@ -163,7 +171,7 @@ class Model:
             live = self.live_config
             for event in self.config.events:
                 if event.parameter:
-                    live, _ = apply_event(live, None, event)
+                    live, _ = apply_event(live, None, event, resolve=self.resolve)
                     self.backend.check(StepParams.from_config(live))
 
     def apply_event(self, event) -> int:
@@ -172,7 +180,7 @@ class Model:
         one-line ConfigError and changes nothing."""
         from chuteflow.events import apply_event
 
-        live, removed = apply_event(self.live_config, self.state, event)
+        live, removed = apply_event(self.live_config, self.state, event, resolve=self.resolve)
         self._set_live(live)
         return removed
 
@@ -191,7 +199,8 @@ class Model:
 
         live = self.live_config
         while self._next_event < len(events) and events[self._next_event].step <= self.state.step:
-            live, _ = apply_event(live, self.state if edit_state else None, events[self._next_event])
+            live, _ = apply_event(live, self.state if edit_state else None, events[self._next_event],
+                                  resolve=self.resolve)
             self._next_event += 1
         self._set_live(live)
 

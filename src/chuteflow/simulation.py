@@ -16,6 +16,7 @@ import numpy as np
 
 from chuteflow.config import Config, load_config
 from chuteflow.model import Model
+from chuteflow.resolve import resolve_config
 from chuteflow.state import State
 
 
@@ -112,7 +113,8 @@ class Simulation:
     Parameters
     ----------
     config : Config, str, Model, optional
-        What to simulate: a configuration, a scenario name or TOML path, or a ready model.
+        What to simulate: a configuration, a scenario name or TOML path (resolved first,
+        :func:`chuteflow.resolve_config`), or a ready model.
     state : State, optional
         Start from this state (e.g. a checkpoint) instead of the configuration's initial one.
     depth, base, solid : NumPy arrays of shape (ny, nx), optional
@@ -127,7 +129,9 @@ class Simulation:
             self.model = config
         else:
             cfg = config if isinstance(config, Config) else load_config(config)
-            self.model = Model(cfg, state=state, backend=backend, kernel=kernel, depth=depth, base=base, solid=solid)
+            # the explicit resolve step (rules.phi against the stall calibration) before the model
+            self.model = Model(resolve_config(cfg), state=state, backend=backend, kernel=kernel, depth=depth,
+                               base=base, solid=solid, resolve=resolve_config)
         self.clock = Clock(self.model)
         self.writers: dict[str, _Entry] = {}
         self.callbacks: dict[str, _Entry] = {}

@@ -64,8 +64,6 @@ def config_from_dict(data: Mapping[str, Any]) -> Config:
     except ValidationError as exc:
         raise ConfigError(_format_validation(exc, data)) from None
     if config.events:
-        from chuteflow.events import check_events  # events build on configurations
-
         check_events(config)
     return config
 
@@ -171,6 +169,25 @@ def load_config(source: str | Path | Mapping[str, Any] | Config | None = None, *
     return config_from_dict(apply_overrides(data, overrides))
 
 
+def needs_resolving(config: Config) -> bool:
+    """Whether ``config`` asks for an inclination it does not yet hold: ``rules.angle_deg``, or
+    ``rules.phi`` with no tilt resolved from it (``base_slope``, or ``g0`` for incline =
+    "body_force"). :func:`chuteflow.resolve.resolve_config` resolves it; a Model refuses it."""
+    r = config.rules
+    if r.angle_deg > 0:
+        return True
+    if r.phi <= 0:
+        return False
+    return r.base_slope == 0.0 if r.incline.value == "base" else (r.g0 == 0.0 and r.g0_scale > 0)
+
+
+def load_scenario(name: str, *, overrides: Iterable[str] = ()) -> Config:
+    """A validated :class:`~chuteflow.config.Config` of a scenario, with ``--set``-style overrides."""
+    from chuteflow.scenarios import scenario_dict  # the scenarios are data: they import no configuration
+
+    return load_config(scenario_dict(name), overrides=overrides)
+
+
 def config_to_toml(config: Config) -> str:
     """The resolved configuration written back as TOML."""
     d = config.to_dict()
@@ -197,3 +214,37 @@ def _toml_value(v):
     if isinstance(v, list):
         return "[" + ", ".join(_toml_value(x) for x in v) + "]"
     return json.dumps(v)
+
+
+# ----------------------------------------------------------------------------- the events' checks
+
+def without_events(config: Config) -> Config:
+    return config.model_copy(update={"events": []}) if config.events else config
+
+
+def changed_config(config: Config, parameter: str, value: Any) -> Config:
+    """``config`` (its events left out) with one parameter changed, validated exactly as a
+    ``--set section.key=value`` override is: a bad value raises the same one-line ConfigError."""
+    data = without_events(config).to_dict()
+    return config_from_dict(apply_overrides(data, {parameter: value}))
+
+
+def check_events(config: Config) -> None:
+    """Each event is valid where it applies: steps in order, cells on the grid, and every
+    parameter change valid in the configuration it produces (one-line ConfigError naming it)."""
+    ny, nx = config.grid.ny, config.grid.nx
+    live = without_events(config)
+    last = 0
+    for i, ev in enumerate(config.events):
+        where = f"events[{i}] (step {ev.step})"
+        if ev.step < last:
+            raise ConfigError(f"{where}: events must be in step order (the one before is at step {last})")
+        last = ev.step
+        for y, x in ev.cells:
+            if not (0 <= y < ny and 0 <= x < nx):
+                raise ConfigError(f"{where}: cell (y={y}, x={x}) is outside the grid (ny, nx) = ({ny}, {nx})")
+        if ev.parameter:
+            try:
+                live = changed_config(live, ev.parameter, ev.value)
+            except ConfigError as exc:
+                raise ConfigError(f"{where}: {exc}") from None

@@ -171,7 +171,7 @@ def _command(session: Session, text: str) -> list[dict]:
             session.paint(str(msg.get("mode")), msg.get("cells", []))
             return []
         elif op == "preset":
-            from chuteflow.scenarios import load_scenario
+            from chuteflow.config import load_scenario
 
             session.reset(load_scenario(str(msg["name"])))
         elif op == "upload":

@@ -28,6 +28,7 @@ from chuteflow.errors import ChuteflowError, ConfigError
 from chuteflow.events import changed_config, without_events
 from chuteflow.kernels.fixedpoint import INV_SCALE
 from chuteflow.model import Model
+from chuteflow.resolve import resolve_config
 from chuteflow.playground.controls import PATH_KEYS, applies
 from chuteflow.playground.render import depth_field, render
 
@@ -75,7 +76,8 @@ class Session:
         self._check(cfg)
         cfg = fixed_incline(cfg)
         self._recorded_threads = cfg.run.threads  # what the download says; the server picks its own
-        self.model = Model(cfg.model_copy(update={"run": cfg.run.model_copy(update={"threads": self.limits.threads})}))
+        self.model = Model(cfg.model_copy(update={"run": cfg.run.model_copy(update={"threads": self.limits.threads})}),
+                           resolve=resolve_config)
         self.log: list[EventConfig] = []
         self.removed = 0
         self.series: deque = deque(maxlen=2000)
@@ -277,9 +279,7 @@ def fixed_incline(config: Config) -> Config:
     Setting ``rules.phi`` in the page re-tilts it (an event, as in any run)."""
     if config.rules.phi <= 0:
         return config
-    from chuteflow.inclination import resolve_incline
-
-    resolved = resolve_incline(config)
+    resolved = resolve_config(config)
     return resolved.model_copy(update={"rules": resolved.rules.model_copy(update={"phi": 0.0})})
 
 

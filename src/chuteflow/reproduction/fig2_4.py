@@ -13,6 +13,7 @@ import numpy as np
 
 from chuteflow.config import load_config
 from chuteflow.model import Model
+from chuteflow.resolve import resolve_config
 from chuteflow.reproduction.base import CaseResult, Claim, register_case, run_started
 from chuteflow.sweeps.measures import Record
 
@@ -47,7 +48,7 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     steps = 600 if fast else 3000
     cfg = load_config("fig2", overrides=[f"run.steps={steps}", *overrides])
     run_started("fig2")
-    m = Model(cfg)
+    m = Model(resolve_config(cfg))
     beta = cfg.rules.beta
     periodic = (cfg.boundary.top.value == "periodic", cfg.boundary.left.value == "periodic")
 
@@ -136,7 +137,7 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
     window = 300 if fast else 600
     cfg = load_config(name, overrides=list(overrides))
     run_started(f"{name} seed {cfg.run.seed}")
-    m = Model(cfg)
+    m = Model(resolve_config(cfg))
     depth0 = float(m.state.depth().mean())
     rs, ts = [], []
     for _ in range(early // every):
@@ -418,7 +419,7 @@ def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None
     cfg = load_config(name, overrides=ov)
     n = steps if steps is not None else (2500 if fast else cfg.run.steps)
     run_started(f"{name} phi {phi:g}")
-    m = Model(cfg)
+    m = Model(resolve_config(cfg))
     n0 = int(0.8 * n)
     first = _classify_model(m, _step_watching(m, n0))
     return m, _classify_model(m, _step_watching(m, n - n0), prev=(n0, first["front_y"]))

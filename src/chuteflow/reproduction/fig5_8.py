@@ -32,6 +32,7 @@ from chuteflow.analysis.lattice import lattice_holds, lattice_modes as _lattice
 from chuteflow.analysis.stripes import crests_and_troughs, measure_stripes
 from chuteflow.config import load_config
 from chuteflow.model import Model
+from chuteflow.resolve import resolve_config
 from chuteflow.reproduction.base import CaseResult, Claim, register_case, run_started
 
 SCALE = float(2**24)
@@ -60,7 +61,7 @@ THRESHOLDS = dict(
 def _model(name: str, overrides, extra=()) -> Model:
     cfg = load_config(name, overrides=list(extra) + list(overrides))
     run_started(name)
-    return Model(cfg)
+    return Model(resolve_config(cfg))
 
 
 def _surface_image(path: Path, panels, *, suptitle="", view3d=None, vert_exag=1.0):

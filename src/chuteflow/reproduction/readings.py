@@ -460,6 +460,7 @@ def best_pictures(result: dict, out: Path, *, fast: bool) -> dict:
 
     from chuteflow.config import load_config
     from chuteflow.model import Model
+    from chuteflow.resolve import resolve_config
     from chuteflow.plotting import depth_map, save_figure
     from chuteflow.reproduction.fig2_4 import _fig4_run, _h0
     from chuteflow.reproduction.fig5_8 import _surface_image
@@ -484,7 +485,7 @@ def best_pictures(result: dict, out: Path, *, fast: bool) -> dict:
         ov = (["grid.nx=40", "grid.ny=60", "initial.notch_length=8", "run.steps=600",
                "run.output_steps=[200, 400, 600]"] if fast else ["grid.nx=100"]) + _overrides(best["reading"]) \
             + _fig7_inlet(best["reading"])
-        m = Model(load_config("fig7", overrides=ov))
+        m = Model(resolve_config(load_config("fig7", overrides=ov)))
         panels = []
         for s in sorted(m.config.run.output_steps):
             m.step(s - m.state.step)
@@ -496,7 +497,7 @@ def best_pictures(result: dict, out: Path, *, fast: bool) -> dict:
         setup, _, steps = best["setup"].rpartition(", ")
         ov = FIG8_SETUPS.get(setup, []) + [f"run.steps={int(steps.split()[0])}"] + \
             (["grid.nx=40", "grid.ny=40"] if fast else []) + _overrides(best["reading"]) + _fig7_inlet(best["reading"])
-        m = Model(load_config("fig8", overrides=ov))
+        m = Model(resolve_config(load_config("fig8", overrides=ov)))
         m.step(m.config.run.steps)
         d = m.state.depth()
         images["8"] = str(_surface_image(out / "readings_fig8_best.png", [("depth (relief)", d)], view3d=("depth", d),

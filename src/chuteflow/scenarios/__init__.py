@@ -9,12 +9,9 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Iterable
 
 from chuteflow.errors import ConfigError
 
-if TYPE_CHECKING:  # config imports the scenarios at run time (issue 14 item 4 removes the cycle)
-    from chuteflow.config import Config
 
 
 @dataclass(frozen=True)
@@ -85,11 +82,4 @@ def scenario_dict(name: str) -> dict:
     return data
 
 
-def load_scenario(name: str, *, overrides: Iterable[str] = ()) -> Config:
-    """A validated :class:`~chuteflow.config.Config` of a scenario, with ``--set``-style overrides."""
-    from chuteflow.config import load_config
-
-    return load_config(scenario_dict(name), overrides=overrides)
-
-
-__all__ = ["Scenario", "register", "scenarios", "scenario_dict", "load_scenario"]
+__all__ = ["Scenario", "register", "scenarios", "scenario_dict"]

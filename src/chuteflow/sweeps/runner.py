@@ -80,6 +80,7 @@ def _flux(diag) -> np.ndarray:
 def _run(task: PointTask, t0: float) -> PointResult:
     from chuteflow.config import load_config
     from chuteflow.model import Model
+    from chuteflow.resolve import resolve_config
     from chuteflow.sweeps.measures import FILL, PointRun, Snapshot
 
     overrides = {}
@@ -90,7 +91,7 @@ def _run(task: PointTask, t0: float) -> PointResult:
     elif task.threads is not None:
         overrides["run.threads"] = int(task.threads)
     config = load_config(task.config, overrides=overrides)
-    model = Model(config)
+    model = Model(resolve_config(config), resolve=resolve_config)
     total = config.run.steps
     wants: dict[int, bool] = {}  # snapshot step -> keep depth
     flux_at: set[int] = set()    # snapshot steps that keep the streamwise flux
