@@ -6,6 +6,7 @@ import pytest
 os.environ.setdefault("MPLBACKEND", "Agg")
 
 from chuteflow.config import load_config  # noqa: E402
+from chuteflow.kernels.backends import backend_names, get_backend  # noqa: E402
 from chuteflow.model import Model  # noqa: E402
 from chuteflow.state import State  # noqa: E402
 
@@ -25,10 +26,21 @@ def make_model(surface, *, base=None, solid=None, kernel="compiled", **overrides
     opts = {"grid.nx": nx, "grid.ny": ny, "rules.alpha": 0.1, "rules.beta": 0.5, "rules.nu": 1.0}
     opts.update(overrides)
     cfg = load_config(None, overrides=opts)
+    skip_unless_implemented(kernel, cfg)
     state = State.from_depth(np.where(s, 0.0, z - b), b, s)
     return Model(cfg, state=state, kernel=kernel)
 
 
-@pytest.fixture(params=["compiled", "reference"])
+def skip_unless_implemented(backend, cfg):
+    """Skip the test for a backend that does not implement the readings of ``cfg`` (the NumPy
+    yardstick implements the defaults only)."""
+    from chuteflow.kernels import StepParams
+
+    off = get_backend(backend).refuses(StepParams.from_config(cfg))
+    if off:
+        pytest.skip(f"run.backend = '{backend}' does not implement {', '.join(off)}")
+
+
+@pytest.fixture(params=backend_names())  # every registered backend: registering one tests it
 def kernel(request):
     return request.param

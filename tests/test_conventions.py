@@ -91,9 +91,8 @@ def test_mypy_passes_on_the_public_api() -> None:
     assert r.returncode == 0, r.stdout + r.stderr
 
 
-# Model's signature belongs to the backend interface being built (issue 14, item 1); it joins this
-# check, and model.py the mypy file list, when that lands.
-NOT_YET_ANNOTATED = {"Model"}
+# every exported name is checked (Model joined once the backend interface landed)
+NOT_YET_ANNOTATED: set[str] = set()
 
 
 def _unannotated(name: str, obj: object) -> list[str]:

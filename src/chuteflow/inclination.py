@@ -68,7 +68,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import tempfile
 from importlib import resources
 from pathlib import Path
 
@@ -170,12 +169,11 @@ def _write_cache(key: str, result: dict) -> None:
     d = cache_dir()
     if d is None:
         return
+    from chuteflow.io.safety import write_atomic
+
     try:
         d.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=d, prefix=f".{key}.", suffix=".tmp")
-        with os.fdopen(fd, "w") as fh:
-            json.dump(result, fh, indent=1, sort_keys=True)
-        os.replace(tmp, d / f"{key}.json")
+        write_atomic(d / f"{key}.json", json.dumps(result, indent=1, sort_keys=True))
     except OSError:
         pass  # a read-only home must not break a run: the value is simply measured again
 

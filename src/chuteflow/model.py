@@ -9,6 +9,7 @@ import numpy as np
 
 from chuteflow.config import Config, load_config
 from chuteflow.config.loading import needs_resolving
+from chuteflow.config.parameters import EventConfig
 from chuteflow.errors import ConfigError, StateError
 from chuteflow.geometry import initial_depth, obstacle_mask, tilted_base
 from chuteflow.kernels import StepParams
@@ -174,7 +175,7 @@ class Model:
                     live, _ = apply_event(live, None, event, resolve=self.resolve)
                     self.backend.check(StepParams.from_config(live))
 
-    def apply_event(self, event) -> int:
+    def apply_event(self, event: EventConfig) -> int:
         """Apply one :class:`~chuteflow.config.parameters.EventConfig` now (the playground's
         live changes); returns the volume it removed (fixed-point units). A bad value raises a
         one-line ConfigError and changes nothing."""

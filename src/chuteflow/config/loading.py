@@ -7,6 +7,7 @@ import tomllib
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+import tomli_w
 from pydantic import BaseModel, ValidationError
 
 from chuteflow.config.parameters import SECTIONS, Config
@@ -189,31 +190,16 @@ def load_scenario(name: str, *, overrides: Iterable[str] = ()) -> Config:
 
 
 def config_to_toml(config: Config) -> str:
-    """The resolved configuration written back as TOML."""
+    """The resolved configuration written back as TOML (by tomli-w): the top-level keys, each
+    section as a table, each event as an ``[[events]]`` table without its unset keys."""
     d = config.to_dict()
-    lines = []
-    for k in sorted(_TOP_LEVEL):
-        lines.append(f"{k} = {json.dumps(d[k])}")
-    for section in SECTIONS:
-        lines.append("")
-        lines.append(f"[{section}]")
-        for k, v in d[section].items():
-            lines.append(f"{k} = {_toml_value(v)}")
+    doc: dict[str, Any] = {k: d[k] for k in sorted(_TOP_LEVEL)}
+    doc.update((section, d[section]) for section in SECTIONS)
     defaults: dict[str, object] = {"parameter": "", "value": None, "obstacle": "none", "cells": []}  # left out when unset
-    for ev in d.get("events", []):
-        lines += ["", "[[events]]"]
-        lines += [f"{k} = {_toml_value(v)}" for k, v in ev.items() if k == "step" or v != defaults[k]]
-    return "\n".join(lines) + "\n"
-
-
-def _toml_value(v):
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, (int, float)):
-        return repr(v)
-    if isinstance(v, list):
-        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
-    return json.dumps(v)
+    events = [{k: v for k, v in ev.items() if k == "step" or v != defaults[k]} for ev in d.get("events", [])]
+    if events:
+        doc["events"] = events
+    return tomli_w.dumps(doc)
 
 
 # ----------------------------------------------------------------------------- the events' checks

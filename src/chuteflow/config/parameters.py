@@ -16,6 +16,7 @@ from enum import Enum
 from pydantic import BaseModel, ConfigDict, Field, StrictInt, model_validator
 
 from chuteflow.boundaries import EDGES, BoundaryKind, kinds_with
+from chuteflow.kernels.backends import backend_names
 # the rule options are declared, with their codes, in chuteflow.rules (one table); re-exported here
 from chuteflow.rules import (  # noqa: F401
     FreeOutflowRule, Incline, InflowRule, Memory, NoFluxRule, NoSlipRule, PhiReference, RoughRule, Rounding,
@@ -162,12 +163,9 @@ class OutputFormat(str, Enum):
     zarr = "zarr"
 
 
-class BackendName(str, Enum):
-    """The registered step backends (chuteflow.kernels.backends); keep the two lists equal."""
-
-    compiled = "compiled"
-    reference = "reference"
-    numpy = "numpy"
+#: the registered step backends: derived from the registry (chuteflow.kernels.backends, which
+#: imports no compiler), so registering a backend is what makes its name a valid run.backend
+BackendName = Enum("BackendName", {name: name for name in backend_names()}, type=str)  # type: ignore[misc]
 
 
 class RunConfig(_Section):

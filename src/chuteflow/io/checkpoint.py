@@ -58,8 +58,7 @@ def _npz_path(path: str | Path) -> Path:
 
 
 def save_checkpoint(state: State, config: Config, path: str | Path) -> Path:
-    from chuteflow.io.dataset import fsync_dir
-    from chuteflow.io.safety import check_target
+    from chuteflow.io.safety import check_target, fsync_dir
 
     p = _npz_path(path)
     check_target(p, overwrite=True, what="checkpoint", directory=False)

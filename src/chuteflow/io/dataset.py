@@ -21,7 +21,7 @@ import xarray as xr
 
 from chuteflow.config import Config, config_from_dict, config_to_toml
 from chuteflow.errors import OutputError
-from chuteflow.io.safety import acquire, check_target, release, remove_target
+from chuteflow.io.safety import acquire, check_target, release, remove_target, replace_atomic
 from chuteflow.kernels.fixedpoint import FRAC_BITS, INV_SCALE
 
 if TYPE_CHECKING:  # the simulation imports its writers' module, not the other way at run time
@@ -381,28 +381,8 @@ def _define_netcdf(nc, ds: xr.Dataset, shape: tuple[int, int]) -> None:
 
 
 def durable_replace(tmp: str | Path, target: str | Path) -> None:
-    """fsync ``tmp``, rename it over ``target`` and fsync the folder: after a crash the target
-    is either the old file or the new one, whole."""
-    fd = os.open(tmp, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    os.replace(tmp, target)
-    fsync_dir(Path(target).parent)
-
-
-def fsync_dir(folder: str | Path) -> None:
-    try:
-        fd = os.open(folder if str(folder) else ".", os.O_RDONLY)
-    except OSError:
-        return
-    try:
-        os.fsync(fd)
-    except OSError:  # some file systems do not sync directories
-        pass
-    finally:
-        os.close(fd)
+    """fsync ``tmp``, rename it over ``target`` and fsync the folder (io.safety.replace_atomic)."""
+    replace_atomic(tmp, target, durable=True)
 
 
 def _zarr_encoding(ds: xr.Dataset) -> dict:

@@ -216,3 +216,58 @@ class WriteLock:
     def __exit__(self, *exc):
         while self._taken:
             release(self._taken.pop())
+
+
+# ----------------------------------------------------------------------------- atomic writes
+# The one way chuteflow replaces a file: the new content goes to a temporary file in the same
+# folder (so the rename is atomic), which is renamed over the target only when complete; a
+# reader, or a crash, sees the old file or the new one, never half of one.
+
+def fsync_dir(folder: str | Path) -> None:
+    """fsync a folder, so that a rename in it survives a crash (a no-op where unsupported)."""
+    try:
+        fd = os.open(folder if str(folder) else ".", os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems do not sync directories
+        pass
+    finally:
+        os.close(fd)
+
+
+def replace_atomic(tmp: str | Path, target: str | Path, *, durable: bool = False, umask: bool = False) -> None:
+    """Rename the finished temporary file ``tmp`` over ``target``. ``durable``: fsync it first
+    and the folder after (after a crash the target is the old file or the new one, whole).
+    ``umask``: give it the permissions a plain ``open`` would (``mkstemp`` makes 0600)."""
+    if durable:
+        fd = os.open(tmp, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+    if umask:
+        mask = os.umask(0)
+        os.umask(mask)
+        os.chmod(tmp, 0o666 & ~mask)
+    os.replace(tmp, target)
+    if durable:
+        fsync_dir(Path(target).parent)
+
+
+def write_atomic(path: str | Path, data: str | bytes, *, durable: bool = False) -> None:
+    """Write ``data`` (text as UTF-8) to ``path`` all or nothing (:func:`replace_atomic`, with
+    the umask's permissions); the temporary file is removed on any failure."""
+    import tempfile
+
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent if str(p.parent) else ".")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data.encode("utf-8") if isinstance(data, str) else data)
+        replace_atomic(tmp, p, durable=durable, umask=True)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -14,8 +14,8 @@ Backends must agree bit for bit on every state and parameter set they accept; th
 :func:`backend_names`, so a backend registered here is tested against the reference.
 
 A new backend: a module in ``chuteflow/kernels/`` with its step, an adapter below with the
-signature above, one :func:`register_backend` call, and its name added to
-:class:`~chuteflow.config.parameters.BackendName` (the configuration's list of values).
+signature above, and one :func:`register_backend` call: the configuration's values of
+``run.backend`` (:class:`~chuteflow.config.parameters.BackendName`) are read from this registry.
 """
 
 from __future__ import annotations

@@ -36,10 +36,9 @@ def atomic_target(p: Path) -> str:
 
 def commit(tmp: str, p: Path) -> None:
     """Rename the finished temporary file over the target (keeping the umask's permissions)."""
-    mask = os.umask(0)
-    os.umask(mask)
-    os.chmod(tmp, 0o666 & ~mask)
-    os.replace(tmp, p)
+    from chuteflow.io.safety import replace_atomic
+
+    replace_atomic(tmp, p, umask=True)
 
 
 def save_figure(fig, path: str | Path, *, dpi: float = 150, overwrite: bool = True, **savefig_kw) -> Path:

@@ -5,33 +5,17 @@ from __future__ import annotations
 import json
 import os
 import platform
-import tempfile
 import time
 from pathlib import Path
 
 from chuteflow.reproduction.base import CaseResult
 
 
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
-
-
 def _atomic_write(path: Path, text: str) -> None:
-    from chuteflow.io.safety import check_target
+    from chuteflow.io.safety import check_target, write_atomic
 
     check_target(path, overwrite=True, what="report file", directory=False)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as f:
-            f.write(text)
-        os.chmod(tmp, 0o666 & ~_umask())  # mkstemp makes 0600; a report is read like its PNGs
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    write_atomic(path, text)  # a report is read like its PNGs: the umask's permissions
 
 
 #: words of the measured values' keys, spelled out for a reader
