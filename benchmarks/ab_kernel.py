@@ -33,6 +33,7 @@ from bench_step import RULES, config  # noqa: E402
 from chuteflow.config import load_config  # noqa: E402
 from chuteflow.kernels import compiled as current  # noqa: E402
 from chuteflow.model import Model  # noqa: E402
+from chuteflow.resolve import resolve_config  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -55,7 +56,7 @@ def main(argv=None) -> int:
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--reps", type=int, default=8)
     a = ap.parse_args(argv)
-    cfg = load_config(a.scenario) if a.scenario else config(a.size, a.rules)
+    cfg = resolve_config(load_config(a.scenario)) if a.scenario else config(a.size, a.rules)
     numba.set_num_threads(a.threads)
     with tempfile.TemporaryDirectory() as tmp:
         other = load_revision(a.rev, Path(tmp))

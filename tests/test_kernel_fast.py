@@ -279,3 +279,48 @@ def test_run_backend_values_are_the_registered_backends():
     assert Model(load_config(None, overrides=["grid.nx=3", "grid.ny=3", "run.backend=reference"])).backend.name == "reference"
     with pytest.raises(ConfigError, match="run.backend"):
         load_config(None, overrides=["run.backend=cuda"])
+
+
+def _table_cases():
+    """One configuration per row of the declared tables: each rule option value and each boundary
+    kind (on each edge it may take, the opposite edge a wall), the rest at the defaults."""
+    from chuteflow.boundaries import EDGES, BoundaryKind, kinds_on, kinds_with
+    from chuteflow.rules import OPTION_FIELDS, OPTIONS
+
+    out = []
+    for key in OPTION_FIELDS:
+        for v in OPTIONS[key]:
+            over = {key: v.value}
+            if key == "boundary.inflow_rule":
+                over.update({"boundary.top": kinds_with(key)[0].value, "boundary.bottom": "free_outflow"})
+            out.append(over)
+    opposite = {"left": "right", "right": "left", "top": "bottom", "bottom": "top"}
+    for edge in EDGES:
+        for k in kinds_on(edge):
+            if k is not BoundaryKind.periodic:
+                out.append({f"boundary.{edge}": k.value, f"boundary.{opposite[edge]}": "no_flux"})
+    return out
+
+
+@pytest.mark.parametrize("backend", [name for name in backend_names() if name != "reference"])
+def test_every_table_row_agrees_with_the_reference_on_the_vector_path(backend):
+    """Each option value and each kind alone, on a grid the compiled kernel's vector row loops
+    take (the hypothesis cases mix readings that send most cells down the per-cell rule): a
+    value or kind added to the tables is checked here without an edit, also where the CPU
+    schedule specialises on a code."""
+    from chuteflow.kernels import StepParams
+
+    be = get_backend(backend)
+    base = {"grid.nx": 20, "grid.ny": 14, "rules.alpha": 0.3, "rules.beta": 0.5, "rules.nu": 0.5,
+            "rules.delta": 1.5, "rules.base_slope": 0.4, "initial.noise": 6.0, "run.seed": 3}
+    checked = 0
+    for over in _table_cases():
+        cfg = load_config(None, overrides={**base, **over})
+        if be.refuses(StepParams.from_config(cfg)):
+            continue
+        a, b = Model(cfg, backend=backend), Model(cfg, backend="reference")
+        a.step(3)
+        b.step(3)
+        assert a.state.equals(b.state), over
+        checked += 1
+    assert checked >= 10

@@ -90,13 +90,14 @@ def test_cache_round_trip(tmp_path):
 def test_resolve_incline_sets_base_slope_and_g0():
     from chuteflow.inclination import resolve_incline, stall_inclination
     from chuteflow.model import Model
+    from chuteflow.resolve import resolve_config
 
     cfg = load_config("chute", overrides=["rules.phi=1.09", "grid.nx=8", "grid.ny=8"])
     st = stall_inclination(cfg)
     out = resolve_incline(cfg)
     assert out.rules.base_slope == pytest.approx(1.09 * st)
     assert resolve_incline(out).rules.base_slope == out.rules.base_slope  # idempotent
-    m = Model(cfg)
+    m = Model(resolve_config(cfg))
     assert m.config.rules.base_slope == pytest.approx(1.09 * st)
     drop = np.diff(m.state.base[:, 0]) * 2.0**-24
     assert np.allclose(-drop, 1.09 * st, atol=1e-6)

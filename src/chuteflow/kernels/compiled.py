@@ -341,11 +341,14 @@ def _emit_row(j, Z, B, solid, vx, vy, inner, masked, solid_here, own, qb, kxb, k
         elif rounding == 0:
             _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 0, True, j,
                   rlo, rhi, M, pshift)
-        elif stall == 0:
+        elif rounding == 1 and stall == 0:
             _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 1, False, j,
                   rlo, rhi, M, pshift)
-        else:
+        elif rounding == 1:
             _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, 1, True, j,
+                  rlo, rhi, M, pshift)
+        else:  # a rounding code added to the table: not specialised, never taken for another
+            _move(Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, lo, hi, alpha, beta, rounding, stall != 0, j,
                   rlo, rhi, M, pshift)
     if wall_l:
         _wall_edge(0, left, Zc, Bc, vxr, vyr, own, qb, kxb, kyb, tgt, sxb, syb, ox0, oy0, s2, key,
