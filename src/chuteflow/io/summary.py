@@ -67,9 +67,10 @@ def config_rows(config) -> list[tuple[str, str]]:
     b = config.boundary
     edges = f"left={b.left.value}, right={b.right.value}, top={b.top.value}, bottom={b.bottom.value}"
     extras = []
-    for edge in (b.top.value, b.bottom.value):
-        if edge in ("inflow_gradient", "inflow_depth", "inflow_height", "outflow_gradient"):
-            extras.append(f"{edge}={getattr(b, edge):g}")
+    for kind in (b.top, b.bottom):  # the value a kind takes: its row of the table names the key
+        if kind.value_key:
+            name = kind.value_key.partition(".")[2]
+            extras.append(f"{name}={getattr(b, name):g}")
     o = config.obstacle
     obstacle = o.kind.value if o.kind.value == "none" else (
         f"{o.kind.value} at ({o.center_x:g} nx, {o.center_y:g} ny), {o.length} x {o.width} cells")
