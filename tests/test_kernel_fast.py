@@ -311,8 +311,10 @@ def test_every_table_row_agrees_with_the_reference_on_the_vector_path(backend):
     from chuteflow.kernels import StepParams
 
     be = get_backend(backend)
+    # synchronous unless a case sets the update: the vector row loops run the synchronous update
     base = {"grid.nx": 20, "grid.ny": 14, "rules.alpha": 0.3, "rules.beta": 0.5, "rules.nu": 0.5,
-            "rules.delta": 1.5, "rules.base_slope": 0.4, "initial.noise": 6.0, "run.seed": 3}
+            "rules.delta": 1.5, "rules.base_slope": 0.4, "initial.noise": 6.0, "run.seed": 3,
+            "rules.update": "synchronous"}
     checked = 0
     for over in _table_cases():
         cfg = load_config(None, overrides={**base, **over})
