@@ -10,6 +10,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
+from _vocabulary import EVERY_BACKEND, edge_pairs, readings, values
 from chuteflow.config import load_config
 from chuteflow.config.parameters import BackendName, EventConfig
 from chuteflow.errors import ConfigError
@@ -19,11 +20,9 @@ from chuteflow.kernels.fixedpoint import SCALE
 from chuteflow.model import Model
 from chuteflow.state import State
 
-X_PAIRS = [("periodic", "periodic")] + [(a, b) for a in ("no_flux", "stress_free", "wall_friction", "no_slip")
-                                        for b in ("no_flux", "stress_free", "wall_friction", "no_slip")]
-Y_PAIRS = [("periodic", "periodic")] + [(a, b) for a in ("no_flux", "stress_free", "inflow_gradient", "inflow_depth",
-                                                         "inflow_height")
-                                        for b in ("no_flux", "stress_free", "outflow_gradient", "free_outflow")]
+# from the declared table: a new kind is drawn without an edit here
+X_PAIRS = edge_pairs("left", "right")
+Y_PAIRS = edge_pairs("top", "bottom")
 
 SETTINGS = settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 
@@ -46,26 +45,14 @@ def cases(draw, options=True):
         f"rules.delta={draw(st.sampled_from([0.0, 0.0, 1.0, f(0, 3)]))}",
         f"rules.g0={draw(st.sampled_from([0.0, 1.0, f(-2, 6)]))}",
         f"rules.rough_bottom={str(draw(st.booleans())).lower()}",  # TOML booleans (strict)
-        f"rules.rough_rule={draw(st.sampled_from(['mirror', 'reverse']))}",
-        f"rules.rounding={draw(st.sampled_from(['trunc', 'round']))}",
-        f"rules.stalled_memory={draw(st.sampled_from(['keep', 'reset']))}",
+        *(f"{key}={draw(st.sampled_from(values(key)))}" for key in EVERY_BACKEND),
         f"rules.wall_friction={draw(st.sampled_from([0.0, f(0, 3)]))}",
         f"rules.base_slope={draw(st.sampled_from([0.0, f(-1, 2)]))}",
         f"run.seed={draw(st.integers(0, 2**40))}",
     ]
     if options:  # named readings of open points (the NumPy yardstick implements the defaults)
-        ov += [f"rules.solid_landing={draw(st.sampled_from(['walk_back', 'deflect']))}",
-               f"boundary.no_slip_rule={draw(st.sampled_from(['zero', 'no_memory']))}",
-               f"rules.solid_neighbour={draw(st.sampled_from(['own', 'surface']))}",
-               f"rules.stop_rule={draw(st.sampled_from(['axis', 'total']))}",
-               f"rules.memory={draw(st.sampled_from(['corrected', 'raw']))}",
-               f"rules.update={draw(st.sampled_from(['synchronous', 'synchronous', 'sequential']))}",
-               f"boundary.no_flux_rule={draw(st.sampled_from(['toward', 'transverse']))}",
-               f"boundary.stress_free_rule={draw(st.sampled_from(['centre', 'face']))}",
-               f"boundary.free_outflow_rule={draw(st.sampled_from(['steeper', 'continue']))}"]
-        if top in ("inflow_depth", "inflow_height"):
-            ov.append(f"boundary.inflow_rule={draw(st.sampled_from(['ghost', 'held']))}")
-    else:
+        ov += [f"{key}={value}" for key, value in readings(draw, top=top, skip=EVERY_BACKEND).items()]
+    else:  # the readings every backend has (the synchronous update of the NumPy yardstick)
         ov.append("rules.update=synchronous")
     cfg = load_config(None, overrides=ov)
     rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
@@ -294,3 +281,50 @@ def test_run_backend_values_are_the_registered_backends():
     assert Model(load_config(None, overrides=["grid.nx=3", "grid.ny=3", "run.backend=reference"])).backend.name == "reference"
     with pytest.raises(ConfigError, match="run.backend"):
         load_config(None, overrides=["run.backend=cuda"])
+
+
+def _table_cases():
+    """One configuration per row of the declared tables: each rule option value and each boundary
+    kind (on each edge it may take, the opposite edge a wall), the rest at the defaults."""
+    from chuteflow.boundaries import EDGES, BoundaryKind, kinds_on, kinds_with
+    from chuteflow.rules import OPTION_FIELDS, OPTIONS
+
+    out = []
+    for key in OPTION_FIELDS:
+        for v in OPTIONS[key]:
+            over = {key: v.value}
+            if key == "boundary.inflow_rule":
+                over.update({"boundary.top": kinds_with(key)[0].value, "boundary.bottom": "free_outflow"})
+            out.append(over)
+    opposite = {"left": "right", "right": "left", "top": "bottom", "bottom": "top"}
+    for edge in EDGES:
+        for k in kinds_on(edge):
+            if k is not BoundaryKind.periodic:
+                out.append({f"boundary.{edge}": k.value, f"boundary.{opposite[edge]}": "no_flux"})
+    return out
+
+
+@pytest.mark.parametrize("backend", [name for name in backend_names() if name != "reference"])
+def test_every_table_row_agrees_with_the_reference_on_the_vector_path(backend):
+    """Each option value and each kind alone, on a grid the compiled kernel's vector row loops
+    take (the hypothesis cases mix readings that send most cells down the per-cell rule): a
+    value or kind added to the tables is checked here without an edit, also where the CPU
+    schedule specialises on a code."""
+    from chuteflow.kernels import StepParams
+
+    be = get_backend(backend)
+    # synchronous unless a case sets the update: the vector row loops run the synchronous update
+    base = {"grid.nx": 20, "grid.ny": 14, "rules.alpha": 0.3, "rules.beta": 0.5, "rules.nu": 0.5,
+            "rules.delta": 1.5, "rules.base_slope": 0.4, "initial.noise": 6.0, "run.seed": 3,
+            "rules.update": "synchronous"}
+    checked = 0
+    for over in _table_cases():
+        cfg = load_config(None, overrides={**base, **over})
+        if be.refuses(StepParams.from_config(cfg)):
+            continue
+        a, b = Model(cfg, backend=backend), Model(cfg, backend="reference")
+        a.step(3)
+        b.step(3)
+        assert a.state.equals(b.state), over
+        checked += 1
+    assert checked >= 10

@@ -17,6 +17,7 @@ import numpy as np
 
 from chuteflow.config import load_config
 from chuteflow.model import Model
+from chuteflow.resolve import resolve_config
 
 
 def main() -> None:
@@ -25,7 +26,7 @@ def main() -> None:
     ap.add_argument("--scenario", default="fig4")
     a = ap.parse_args()
     for update in ("synchronous", "sequential"):
-        m = Model(load_config(a.scenario, overrides=[f"rules.update={update}", "run.threads=1"]))
+        m = Model(resolve_config(load_config(a.scenario, overrides=[f"rules.update={update}", "run.threads=1"])))
         m.step(a.steps)
         d, solid = m.state.depth(), m.state.solid
         asym = np.abs(d - d[:, ::-1]).mean() / d.mean()
