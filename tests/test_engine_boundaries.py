@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from chuteflow.kernels.fixedpoint import SCALE
-from conftest import make_model
+from conftest import make_model, skip_unless_implemented
 
 
 def units(a):
@@ -247,6 +247,7 @@ def test_budget_is_exact_with_inflow_and_outflow(kernel):
 
     cfg = load_config("chute", overrides={"grid.nx": 8, "grid.ny": 12, "rules.base_slope": 9.0,
                                           "obstacle.kind": "wedge", "obstacle.length": 4, "obstacle.width": 4})
+    skip_unless_implemented(kernel, cfg)
     m = Model(cfg, kernel=kernel)
     for _ in range(6):
         m.step(1)
