@@ -11,6 +11,6 @@ state = sim.run()
 depth, solid = state.depth(), state.solid
 fig = plotting.depth_map(depth, solid=solid, contours=8)
 plotting.save_figure(fig, "wedge-depth.png")
-shock = analysis.shock_position(depth, solid)
+shock = analysis.shock_position(depth, solid, upstream_depth=cfg.boundary.inflow_depth)  # h0: the inlet depth
 print(f"regime: {shock.regime}, shock at y = {shock.shock_y}, stand-off {shock.standoff}")
 print("budget error:", state.budget().error, "units")

@@ -159,38 +159,39 @@ def test_centreline_finds_wedge_tip():
 
 
 @pytest.mark.parametrize("row, regime", [(30, "detached"), (45, "detached"), (49, "attached"),
-                                         (48, "detached")])
+                                         (48, "attached"), (47, "detached")])
 def test_shock_step_position_standoff_regime(row, regime):
     depth, solid = obstacle_case(shock_row=row)
     m = shock_position(depth, solid)
-    assert m.shock_y == pytest.approx(row - 0.5)
-    assert m.standoff == pytest.approx(50 - row + 0.5)
-    assert m.jump == pytest.approx(6.0)
+    assert m.front_y == row and m.shock_y == pytest.approx(row)
+    assert m.standoff == pytest.approx(50 - row)
+    assert m.jump3 == pytest.approx(6.0)
     assert m.upstream_depth == pytest.approx(10.0)
     assert m.regime == regime
     assert flow_regime(depth, solid) == regime
-    assert standoff(depth, solid) == pytest.approx(50 - row + 0.5)
+    assert standoff(depth, solid) == pytest.approx(50 - row)
     json.dumps(m.to_dict())
 
 
-def test_shock_two_cell_ramp_gets_subcell_position():
+def test_shock_front_is_where_the_zone_first_exceeds_the_rise():
     depth, solid = obstacle_case()
-    depth[30:, :] += 3.0
+    depth[30:, :] += 0.3   # 3% deeper: within the undisturbed band (rise = 5% of h0)
     depth[31:, :] += 3.0
     depth[solid] = 0
     m = shock_position(depth, solid)
-    assert m.shock_y == pytest.approx(30.0)  # the rise is centred between rows 29.5 and 30.5
-    assert m.regime == "detached"
+    assert m.front_y == 31 and m.regime == "detached"
+    assert shock_position(depth, solid, rise=0.01).front_y == 30
 
 
-def test_subsonic_when_depth_rises_smoothly_or_from_the_inlet():
-    depth, solid = obstacle_case(smooth=True)
-    m = shock_position(depth, solid)
-    assert m.shock_y is None and m.standoff is None and m.regime == "subsonic"
+def test_subsonic_when_the_zone_reaches_the_inlet_and_stalled_without_flux():
     depth, solid = obstacle_case(shock_row=1)
     assert flow_regime(depth, solid, upstream_depth=10.0) == "subsonic"
+    depth, solid = obstacle_case()
+    m = shock_position(depth, solid, upstream_depth=10.0)
+    assert (m.regime, m.shock_y, m.standoff) == ("no_shock", None, 0.0)
+    assert flow_regime(depth, solid, upstream_depth=10.0, upstream_flux=0.01) == "stalled"
     depth, solid = obstacle_case(shock_row=30)
-    assert flow_regime(depth, solid, jump_threshold=0.7) == "subsonic"  # 6 < 0.7 * 10
+    assert flow_regime(depth, solid, upstream_depth=10.0, upstream_flux=1.0) == "detached"
 
 
 def test_shock_requires_obstacle():
@@ -386,9 +387,15 @@ def test_analyze_dataset_end_to_end():
          "hop_x": (("time", "y", "x"), np.zeros((nt, ny, nx))),
          "hop_y": (("time", "y", "x"), hop_y)},
         coords={"time": np.arange(nt) * 100, "y": np.arange(ny), "x": np.arange(nx)})
-    out = analyze_dataset(ds, options={"stripes": {"rows": slice(0, 35)}})
-    assert out["shock"]["shock_y"] == pytest.approx(39.5)
-    assert out["shock"]["regime"] == "detached"
+    # without the run's configuration the inflow depth is unknown: the shock measure says so
+    assert "configuration" in analyze_dataset(ds, what=["shock"])["shock"]["not_applicable"]
+    ds = ds.assign(flux_y=ds["moved"] * ds["hop_y"])
+    ds.attrs["config_json"] = json.dumps({"rules": {"alpha": 0.04, "beta": 0.07},
+                                          "boundary": {"top": "inflow_depth", "inflow_depth": 10.0}})
+    # the stripes add up to 0.94 h.u. on the centreline: above the default 5% band of h0
+    out = analyze_dataset(ds, options={"stripes": {"rows": slice(0, 35)}, "shock": {"rise": 0.2}})
+    assert out["shock"]["shock_y"] == pytest.approx(40)
+    assert out["shock"]["regime"] == "detached" and out["shock"]["flux_source"] == "flux fields of 1 record(s)"
     # the obstacle's wake is no stripe pattern, nor a lattice; no friction wall, no chevrons
     for name in ("stripes", "lattice", "chevrons", "slopes"):
         assert "not_applicable" in out[name], name

@@ -187,6 +187,61 @@ def test_mean_flow_is_one_measure_in_analyze_and_in_sweeps(tmp_path):
     assert float(ds["flow_speed"].values.ravel()[0]) == pytest.approx(flow["speed"][-1])
 
 
+def test_shock_of_analyze_reproduce_and_sweep_is_one_number(capsys, tmp_path):
+    """The Fig. 4 measure (chuteflow.analysis.shock_position through shock_of_run): the same run
+    gives the same regime, front, standoff and incoming flux from ``chuteflow analyze``, from the
+    reproduction's classifier and from a sweep point."""
+    import xarray as xr
+
+    from chuteflow.reproduction.fig2_4 import _fig4_run
+
+    over = ["grid.nx=60", "grid.ny=60", "obstacle.length=12", "obstacle.width=9", "run.steps=800"]
+    sets = [a for o in over for a in ("--set", o)]
+    rc, _, err = _cli(capsys, "-q", "sweep", "fig4", "--vary", "rules.phi=1.09", *sets, "--serial",
+                      "--out", tmp_path / "s.zarr", "-m", "regime", "-m", "standoff", "-m", "shock_y")
+    assert rc == 0, err
+    pt = xr.open_zarr(tmp_path / "s.zarr").load()
+    seed = int(pt["run_seed"].values.ravel()[0])
+    _, rep = _fig4_run("fig4", 1.09, fast=False, overrides=over + [f"run.seed={seed}"], steps=800)
+    # the flux fields of the last 100 steps, the window the reproduction and the sweep average over
+    last = "[0," + ",".join(str(s) for s in range(701, 801)) + "]"
+    rc, _, err = _cli(capsys, "-q", "run", "fig4", "--out", tmp_path / "f.nc", *sets, "--set", "rules.phi=1.09",
+                      "--set", f"run.seed={seed}", "--set", "run.flux=true", "--set", f"run.output_steps={last}")
+    assert rc == 0, err
+    rc, text, err = _cli(capsys, "analyze", tmp_path / "f.nc", "--what", "shock", "--json")
+    assert rc == 0, err
+    ana = json.loads(text)["results"]["shock"]
+    assert ana["flux_source"] == "flux fields of 100 record(s)"
+    assert str(pt["regime"].values.ravel()[0]) == rep["regime"] == ana["regime"]
+    assert float(pt["standoff"].values.ravel()[0]) == rep["standoff"] == ana["standoff"]
+    assert float(pt["shock_y"].values.ravel()[0]) == rep["front_y"] == ana["shock_y"]
+    assert ana["upstream_flux"] == pytest.approx(rep["upstream_flux"], abs=5e-4)
+    assert rep["regime"] in ("subsonic", "detached", "attached") and rep["standoff"] > 0
+
+
+def test_shock_says_not_applicable_where_it_cannot_judge(tmp_path):
+    from chuteflow.analysis import analyze_dataset
+
+    ny, nx = 60, 40
+    depth = np.full((2, ny, nx), 10.0)
+    yy, xx = np.mgrid[:ny, :nx]
+    disc = (yy - 30) ** 2 + (xx - 20) ** 2 < 25
+    periodic = {"rules": {"alpha": 0.04, "beta": 0.07}, "initial": {"depth": 10.0},
+                "boundary": {"top": "periodic", "bottom": "periodic"}}
+    why = {name: analyze_dataset(_ds(depth, solid=solid, config=cfg), what=["shock"])["shock"].get("not_applicable", "")
+           for name, solid, cfg in (("no obstacle", np.zeros((ny, nx), bool), periodic),
+                                    ("no configuration", disc, None),
+                                    ("no flux, no inlet", disc, periodic))}
+    assert "no obstacle" in why["no obstacle"]
+    assert "configuration" in why["no configuration"]
+    assert "stalled flow cannot be told" in why["no flux, no inlet"]
+    # with the inlet's counter a flow that stopped entering is stalled, not a standing shock
+    chute = {**periodic, "boundary": {"top": "inflow_depth", "inflow_depth": 10.0}}
+    ds = _ds(depth, solid=disc, config=chute).assign(inflow=("time", [0.0, 0.0]))
+    res = analyze_dataset(ds, what=["shock"])["shock"]
+    assert res["regime"] == "stalled" and res["flux_source"].startswith("inflow per inlet cell")
+
+
 # ----------------------------------------------------------------------------- everyday tasks
 
 def test_version_and_help_show_flags_as_flags(capsys):

@@ -191,8 +191,9 @@ def fig4_fast(tmp_path_factory):
 
 
 def test_fig4_classifier_regimes():
-    """The regime classifier on synthetic fields: each regime from the state it is defined by."""
-    from chuteflow.reproduction.fig2_4 import _front
+    """The regime classifier (chuteflow.analysis.shock_position, the one the reproduction, analyze
+    and the sweeps call) on synthetic fields: each regime from the state it is defined by."""
+    from chuteflow.analysis import shock_position
 
     ny, nx, h0 = 60, 21, 10.0
     solid = np.zeros((ny, nx), bool)
@@ -204,20 +205,23 @@ def test_fig4_classifier_regimes():
         d[40 - rows:40, 10] = 2 * h0
         return d
 
-    assert _front(flat, solid, h0, moving=1.0)["regime"] == "no_shock"
-    assert _front(flat, solid, h0, moving=0.01)["regime"] == "stalled"
-    assert _front(with_zone(2), solid, h0, moving=1.0)["regime"] == "attached"
-    f = _front(with_zone(15), solid, h0, moving=1.0)
-    assert (f["regime"], f["standoff"], f["front_y"]) == ("detached", 15.0, 25)
-    assert _front(with_zone(39), solid, h0, moving=1.0)["regime"] == "subsonic"
+    def front(d, moving):
+        return shock_position(d, solid, upstream_depth=h0, upstream_flux=moving)
+
+    assert front(flat, 1.0).regime == "no_shock"
+    assert front(flat, 0.01).regime == "stalled"
+    assert front(with_zone(2), 1.0).regime == "attached"
+    f = front(with_zone(15), 1.0)
+    assert (f.regime, f.standoff, f.front_y) == ("detached", 15.0, 25)
+    assert front(with_zone(39), 1.0).regime == "subsonic"
     d = with_zone(15)
     d[30, 10] = 1.5 * h0                          # a dip inside the zone: one wave
-    assert _front(d, solid, h0, moving=1.0)["waves"] == 1
+    assert front(d, 1.0).waves == 1
     # a drawdown (the face drains the flow: solid_neighbour = surface, deflect): no shock, shallow apex
     d = flat.copy()
     d[:40, 10] = np.linspace(h0, 0.1 * h0, 40)
-    f = _front(d, solid, h0, moving=1.0)
-    assert (f["regime"], f["standoff"]) == ("no_shock", 0.0) and f["apex_depth"] < 0.2 * h0
+    f = front(d, 1.0)
+    assert (f.regime, f.standoff) == ("no_shock", 0.0) and f.apex_depth < 0.2 * h0
 
 
 def test_fig4_classifier_judges_motion_over_many_steps():
@@ -225,8 +229,8 @@ def test_fig4_classifier_judges_motion_over_many_steps():
     cells move, but material keeps entering and passing. The one-step judgement (fewer than half
     the cells moved in the last step) called this "stalled" (issue 11); the classifier now uses the
     streamwise flux over the last MOVING_WINDOW steps."""
-    from chuteflow.analysis.shocks import centreline_profile
-    from chuteflow.reproduction.fig2_4 import FLOW_THRESHOLD, _fig4_run, _h0
+    from chuteflow.analysis.shocks import FLOW_THRESHOLD, centreline_profile
+    from chuteflow.reproduction.fig2_4 import _fig4_run, _h0
 
     m, r = _fig4_run("fig4", 1.09, fast=True, overrides=["rules.delta=3"])
     assert r["regime"] != "stalled"

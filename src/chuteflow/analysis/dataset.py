@@ -18,7 +18,7 @@ from .chevrons import dominant_ridge_line, wall_ridge_lines
 from .flow import flow_means
 from .lattice import lattice_holds, lattice_modes
 from .roughness import roughness_growth, roughness_series
-from .shocks import shock_position
+from .shocks import MOVING_WINDOW, centreline_profile, shock_of_run, shock_position
 from .slopes import slope_histogram
 from .stripes import crests_and_troughs, measure_stripes, streamwise_mean_profile
 from .velocity import velocity_at_extrema, velocity_profiles
@@ -86,7 +86,10 @@ PRECONDITIONS = {
     "roughness": "a growth rate needs >= 4 snapshots",
     "bumps": "a streamwise-periodic chute (the space-time correlation is circular), >= 3 evenly spaced "
              "snapshots, spaced closely enough that a bump moves less than a quarter of the length between them",
-    "shock": "an obstacle in the domain",
+    "shock": "an obstacle whose tip stands >= 3 rows from the inlet; the run's configuration (its inflow depth "
+             "and alpha/beta); and the incoming flow's flux, to tell a stalled flow from a standing shock: the flux "
+             "fields (run.flux = true) of the records in the last 100 steps, else the inlet's inflow between the "
+             "last two records",
     "stripes": "no obstacle, and at least two wavelengths across the chute",
     "velocity": "the flux fields (written with run.flux = true)",
     "chevrons": "a side wall that slows the flow (boundary 'no_slip' or 'wall_friction' left or right), where the "
@@ -124,6 +127,37 @@ def _even_times(t: np.ndarray, n_min: int) -> float:
 def _friction_walls(cfg: dict) -> list[str]:
     b = cfg.get("boundary", {})
     return [w for w in ("left", "right") if b.get(w) in ("wall_friction", "no_slip")]
+
+
+def _shock(ds, cfg: dict, sol, o: dict, *, time) -> dict:
+    """:func:`shock_of_run` as the reproduction and the sweeps call it, on the record ``time``."""
+    _need(sol is not None and bool(sol.any()), "the domain has no obstacle")
+    d = snapshot(ds, "depth", time)
+    tip = centreline_profile(d, sol).tip_y
+    _need(tip is not None and tip >= 3, "the obstacle's tip is too close to the inlet (or off its column) "
+                                        "to see a shock upstream of it")
+    rules, bnd, init = cfg.get("rules", {}), cfg.get("boundary", {}), cfg.get("initial", {})
+    _need(bool(rules), "the dataset carries no run configuration (config_json): its inflow depth is unknown")
+    h0 = float(bnd["inflow_depth"] if bnd.get("top") == "inflow_depth" else init.get("depth", 0.0))
+    _need(h0 > 0, "the run has no inflow depth (no inlet and no initial layer) to judge the disturbed zone against")
+    scale = float(rules["alpha"]) / float(rules["beta"])
+    t = times(ds)
+    i = int(time) % t.size
+    recent = [k for k in range(i + 1) if t[k] > t[i] - MOVING_WINDOW and (t[k] > 0 or "flux_y" not in ds)]
+    if "flux_y" in ds and recent:
+        flux, source = _values(ds, "flux_y")[recent].mean(axis=0), f"flux fields of {len(recent)} record(s)"
+        res = shock_of_run(d, sol, upstream_depth=h0, flow_scale=scale, flux=flux, **o).to_dict()
+    else:
+        _need(bnd.get("top") == "inflow_depth" and "inflow" in ds and i >= 1,
+              "no flux fields (run.flux = true) and no inlet counter over two records: a stalled flow cannot be "
+              "told from a standing shock")
+        width = float((~sol[0]).sum())
+        rate = (float(_values(ds, "inflow")[i]) - float(_values(ds, "inflow")[i - 1])) / float(t[i] - t[i - 1])
+        moving = rate / max(width, 1.0) / scale
+        res = shock_position(d, sol, upstream_depth=h0, upstream_flux=moving, **o).to_dict()
+        source = f"inflow per inlet cell over steps {int(t[i - 1])}-{int(t[i])}"
+    res["flux_source"] = source
+    return res
 
 
 def analyze_dataset(ds, what=None, *, time=-1, last=None, options=None) -> dict[str, Any]:
@@ -201,8 +235,7 @@ def _measure(ds, name: str, o: dict, *, time, last):
         st = spacetime_diagram(depth_series, solid=sol)
         return bump_velocity(st, dt=o.pop("dt", dt), **o).to_dict()
     if name == "shock":
-        _need(obstacle, "the domain has no obstacle")
-        return shock_position(snapshot(ds, "depth", time), sol, **o).to_dict()
+        return _shock(ds, cfg, sol, o, time=time)
     if name == "stripes":
         _need(not obstacle, "the domain holds an obstacle: its wake is not a stripe pattern")
         d = snapshot(ds, "depth", time)

@@ -11,10 +11,11 @@ from pathlib import Path
 
 import numpy as np
 
+from chuteflow.analysis.shocks import MOVING_WINDOW, REGIMES
 from chuteflow.config import load_config
 from chuteflow.model import Model
 from chuteflow.reproduction.base import CaseResult, Claim, register_case, run_started
-from chuteflow.sweeps.measures import Record
+from chuteflow.sweeps.measures import MOVING_RECORD, inflow_depth, shock_of_config
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -267,39 +268,11 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
 # ----------------------------------------------------------------------------- Fig. 4
 
 _FAST4 = ["grid.nx=100", "grid.ny=100", "obstacle.length=20", "obstacle.width=15"]
-#: the regimes of the Fig. 4 classifier, in the order of the regime diagram
-REGIMES4 = ("stalled", "subsonic", "detached", "attached", "no_shock")
+#: the regimes of the Fig. 4 classifier (:func:`chuteflow.analysis.shock_position`), in diagram order
+REGIMES4 = REGIMES
 
 
-def _h0(cfg) -> float:
-    return float(cfg.boundary.inflow_depth) if cfg.boundary.top.value == "inflow_depth" else float(cfg.initial.depth)
-
-
-#: steps over which the classifier judges whether the incoming flow moves: a flow of thin
-#: travelling waves moves only a fraction of the cells at any one step (issue 11: the one-step
-#: judgement called such flows "stalled")
-MOVING_WINDOW = 100
-#: the incoming flow "moves" when its mean streamwise flux exceeds this fraction of alpha/beta
-#: (the stall protocol's threshold, chuteflow.inclination)
-FLOW_THRESHOLD = 0.05
-
-
-def _upstream_flux(flux, depth, solid, h0: float, tip: int, alpha: float, beta: float, rise: float = 0.05):
-    """The mean streamwise mass flux ``flux`` (per cell and step, over the last ``MOVING_WINDOW``
-    steps) over the undisturbed open cells (depth <= (1 + rise) h0) of the upstream half (rows
-    0 .. tip/2), in units of ``alpha/beta`` (the flux of a layer at the angle of repose moving one
-    cell per step; the stall protocol calls a layer flowing above 0.05 of it). A flux, not a
-    count of moving cells: intermittent waves and a fast flow that hops over dry rows both carry
-    material though few cells move at one step. None: not recorded."""
-    if flux is None:
-        return None
-    rows = slice(0, max(tip // 2, 1))
-    open_ = ~np.asarray(solid)[rows]
-    und = open_ & (depth[rows] <= (1.0 + rise) * h0)
-    sel = und if und.sum() >= 10 else open_
-    if not sel.any():
-        return None
-    return float(np.asarray(flux)[rows][sel].mean() / (alpha / beta))
+_h0 = inflow_depth
 
 
 def _step_watching(m, n: int, window: int = MOVING_WINDOW) -> np.ndarray:
@@ -317,70 +290,14 @@ def _step_watching(m, n: int, window: int = MOVING_WINDOW) -> np.ndarray:
     return flux / max(w, 1)
 
 
-def _waves(d: np.ndarray, hyst: float) -> int:
-    """Number of local maxima of the profile ``d`` (upstream -> downstream) followed by a drop of
-    at least ``hyst``: the waves between the shock and the wedge (the final rise to the apex is
-    not a wave)."""
-    n, rising, top, low = 0, True, -np.inf, np.inf
-    for v in d:
-        if rising:
-            top = max(top, v)
-            if v <= top - hyst:
-                n, rising, low = n + 1, False, v
-        else:
-            low = min(low, v)
-            if v >= low + hyst:
-                rising, top = True, v
-    return n
-
-
-def _front(depth, solid, h0: float, *, moving: float | None = None, rise: float = 0.05, inlet_margin: int = 2,
-           attached_max: float = 2.0, min_moving: float = FLOW_THRESHOLD) -> dict:
-    """The Fig. 4 regime classifier (documented in docs/reproduction.md, "Fig. 4").
-
-    On the column through the obstacle tip (``chuteflow.analysis.centreline_profile``) the
-    *disturbed zone* is the contiguous run of rows, ending at the tip, deeper than
-    ``(1 + rise) * h0``; its upstream edge is the shock (the paper: "the location where the bed
-    depth increases abruptly"), ``standoff = tip_y - front``. Regimes, in this order:
-
-    * ``stalled``: the incoming flow does not move: its mean streamwise flux over the last
-      ``MOVING_WINDOW`` steps (``moving``, in units of alpha/beta, :func:`_upstream_flux`) is
-      below ``min_moving`` (needs ``moving``);
-    * ``no_shock``: flowing, and no zone deeper than ``(1 + rise) * h0`` touches the tip (standoff
-      0): the flow reaches the tip undisturbed, or drawn down (shallower than h0, as under
-      ``rules.solid_neighbour = surface`` with ``solid_landing = deflect``, where the obstacle face
-      drains the flow; ``apex_depth`` tells the two apart);
-    * ``subsonic``: the disturbed zone reaches within ``inlet_margin`` rows of the inlet: the
-      obstacle's influence reaches the inflow, no shock stands between;
-    * ``attached``: a disturbed zone of at most ``attached_max`` rows at the tip;
-    * ``detached``: a standing front further upstream.
-    """
-    from chuteflow.analysis.shocks import centreline_profile
-
-    prof = centreline_profile(depth, solid)
-    tip = int(prof.tip_y)
-    d = prof.depth[:tip]
-    dist = d > (1.0 + rise) * h0
-    k = tip
-    while k > 0 and dist[k - 1]:
-        k -= 1
-    standoff = float(tip - k)
-    if moving is not None and moving < min_moving:
-        regime = "stalled"
-    elif k >= tip:
-        regime = "no_shock"
-    elif k < inlet_margin:
-        regime = "subsonic"
-    elif standoff <= attached_max:
-        regime = "attached"
-    else:
-        regime = "detached"
-    jump = float(d[min(k + 3, tip - 1)] - h0) if k < tip else 0.0
-    grad = float((d[tip - 1] - d[k]) / max(tip - 1 - k, 1)) if k < tip else 0.0
-    waves = _waves(d[k:], 0.05 * h0) if k < tip else 0
-    return {"regime": regime, "front_y": k, "tip_y": tip, "standoff": standoff, "jump3": jump,
-            "deposit_gradient": grad, "apex_depth": float(d[tip - 1]), "waves": waves,
-            "upstream_flux": None if moving is None else round(moving, 3)}
+def _front(depth, solid, config, flux=None) -> dict:
+    """The Fig. 4 regime classifier: :func:`chuteflow.analysis.shock_position` with the run's
+    inflow depth and, when ``flux`` (the mean streamwise flux over the last MOVING_WINDOW steps) is
+    given, the incoming flow's flux (documented in docs/reproduction.md, "Fig. 4")."""
+    out = shock_of_config(depth, solid, config, flux).to_dict()
+    if out["upstream_flux"] is not None:
+        out["upstream_flux"] = round(out["upstream_flux"], 3)
+    return out
 
 
 def _wake(depth, solid, h0: float) -> float:
@@ -399,14 +316,9 @@ def _wake(depth, solid, h0: float) -> float:
 
 def _classify_model(m, flux, *, prev=None) -> dict:
     """Classify a model; ``flux``: its streamwise flux over the last steps (:func:`_step_watching`)."""
-    h0 = _h0(m.config)
     d, sol = m.state.depth(), m.state.solid
-    from chuteflow.analysis.shocks import centreline_profile
-
-    tip = int(centreline_profile(d, sol).tip_y)
-    r = m.config.rules
-    out = _front(d, sol, h0, moving=_upstream_flux(flux, d, sol, h0, tip, r.alpha, r.beta))
-    out["wake_over_h0"] = _wake(d, sol, h0)
+    out = _front(d, sol, m.config, flux)
+    out["wake_over_h0"] = _wake(d, sol, _h0(m.config))
     if prev is not None:
         step0, front0 = prev
         out["front_speed"] = (out["front_y"] - front0) / max(m.state.step - step0, 1)
@@ -424,21 +336,16 @@ def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None
     return m, _classify_model(m, _step_watching(m, n - n0), prev=(n0, first["front_y"]))
 
 
-# measures of the phi sweep (chuteflow.sweeps): the same classifier on each finished point
+# measures of the phi sweep (chuteflow.sweeps): the built-in ``regime`` and ``standoff`` measures
+# are the classifier above (chuteflow.analysis.shock_position) on each finished point
 
 
 def _point_front(run) -> dict:
-    h0 = _h0(run.config)
-    d, sol = run.depth, run.solid
-    from chuteflow.analysis.shocks import centreline_profile
-
-    tip = int(centreline_profile(d, sol).tip_y)
     flux = run.mean_flux(_MOVING_RECORD) if run.record is not None and run.record.flux else None
-    r = run.config.rules
-    return _front(d, sol, h0, moving=_upstream_flux(flux, d, sol, h0, tip, r.alpha, r.beta))
+    return _front(run.depth, run.solid, run.config, flux)
 
 
-_MOVING_RECORD = Record(last=MOVING_WINDOW, every=1, depth=False, flux=True)
+_MOVING_RECORD = MOVING_RECORD
 
 
 def _sweep_regime(run) -> str:
@@ -452,18 +359,14 @@ def _sweep_standoff(run) -> float:
 def _sweep_front_speed(run) -> float:
     """rows/step the front moved over the last 20% of the run (negative: upstream)."""
     steps, series = run.series(run.record)
-    h0 = _h0(run.config)
-    k = [_front(series[i], run.solid, h0)["front_y"] for i in (0, -1)]
+    k = [_front(series[i], run.solid, run.config)["front_y"] for i in (0, -1)]
     return float((k[1] - k[0]) / max(int(steps[-1] - steps[0]), 1))
 
 
 def _sweep_measures():
-    from chuteflow.sweeps.measures import Measure, Record
+    from chuteflow.sweeps.measures import Measure, Record, get_measure
 
-    return [Measure("fig4_regime", _sweep_regime, kind="str", categories=REGIMES4, record=_MOVING_RECORD,
-                    description="Fig. 4 regime at the wedge (reproduction.fig2_4._front)"),
-            Measure("fig4_standoff", _sweep_standoff, units="cells",
-                    description="centreline distance from the front of the disturbed zone to the tip"),
+    return [get_measure("regime"), get_measure("standoff"),
             Measure("fig4_front_speed", _sweep_front_speed, units="rows/step", record=Record(last=0.2),
                     description="speed of the front over the last 20% of the run (- = upstream)")]
 
@@ -488,7 +391,7 @@ def _phi_sweep(phis, *, fast: bool, overrides, workers: int = 2):
         if str(pt["status"].values) != "done":
             rows.append((p, "failed", float("nan"), float("nan")))
             continue
-        rows.append((p, str(pt["fig4_regime"].values), float(pt["fig4_standoff"].values),
+        rows.append((p, str(pt["regime"].values), float(pt["standoff"].values),
                      float(pt["fig4_front_speed"].values)))
     return rows, how
 

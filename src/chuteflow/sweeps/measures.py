@@ -38,6 +38,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
+from chuteflow.analysis.shocks import MOVING_WINDOW, REGIMES
 from chuteflow.errors import ConfigError
 
 KINDS = ("float", "int", "bool", "str")
@@ -195,8 +196,8 @@ class PointRun:
 
     def mean_flux(self, record: Record) -> np.ndarray:
         """Streamwise mass flux per cell and step over the snapshot steps of ``record``
-        (``flux=True``), h.u. cells / step."""
-        steps = [s for s in record.steps(self.config.run.steps) if s in self.snapshots]
+        (``flux=True``), h.u. cells / step; step 0 has no step before it and no flux."""
+        steps = [s for s in record.steps(self.config.run.steps) if s in self.snapshots and s > 0]
         fields = [self.snapshots[s].flux for s in steps]
         if not fields or any(f is None for f in fields):
             raise RuntimeError("the snapshots of this record hold no flux")
@@ -476,26 +477,50 @@ def roughness_growth(run: PointRun) -> float:
 # ---------------------------------------------------------------------------------------------
 # built-ins from chuteflow.analysis
 
-REGIMES = ("subsonic", "detached", "attached")
 SURFACE_REGIMES = ("stalled", "smooth", "bumps", "upstream")
+#: the incoming flow's flux over the last MOVING_WINDOW steps, every step: what ``regime`` needs to
+#: tell a stalled flow from a standing shock
+MOVING_RECORD = Record(last=MOVING_WINDOW, every=1, depth=False, flux=True)
 
 
-@register_measure("regime", kind="str", requires=("flow_regime",), categories=REGIMES)
+def inflow_depth(config) -> float:
+    """The depth ``h0`` of the incoming flow: the inlet's depth, else the initial layer's."""
+    if config.boundary.top.value == "inflow_depth":
+        return float(config.boundary.inflow_depth)
+    return float(config.initial.depth)
+
+
+def shock_of_config(depth, solid, config, flux=None, **options):
+    """:func:`chuteflow.analysis.shocks.shock_of_run` with the inflow depth and alpha/beta of
+    ``config`` (the reproduction of Fig. 4 calls this too)."""
+    from chuteflow.analysis.shocks import shock_of_run
+
+    r = config.rules
+    return shock_of_run(depth, solid, upstream_depth=inflow_depth(config), flow_scale=r.alpha / r.beta, flux=flux,
+                        **options)
+
+
+def _shock(run: PointRun, **options):
+    flux = run.mean_flux(run.record) if run.record is not None and run.record.flux else None
+    return shock_of_config(run.depth, run.solid, run.config, flux, **options)
+
+
+@register_measure("regime", kind="str", requires=("shock_of_run",), categories=REGIMES, record=MOVING_RECORD)
 def regime(run: PointRun, **options) -> str:
-    """flow regime at the obstacle on the centreline: subsonic, detached or attached (Fig. 4)"""
-    return _analysis("flow_regime")(run.depth, run.solid, **options)
+    """flow regime at the obstacle on the centreline: stalled, subsonic, detached, attached or no_shock (Fig. 4)"""
+    return _shock(run, **options).regime
 
 
-@register_measure("standoff", kind="float", units="cells", requires=("standoff",))
+@register_measure("standoff", kind="float", units="cells", requires=("shock_of_run",))
 def standoff(run: PointRun, **options) -> float:
-    """distance from the bow shock to the obstacle tip on the centreline (NaN: no shock)"""
-    return _analysis("standoff")(run.depth, run.solid, **options)
+    """length of the disturbed zone from the bow shock to the obstacle tip on the centreline (0: none)"""
+    return _shock(run, **options).standoff
 
 
-@register_measure("shock_y", kind="float", units="cells", requires=("shock_position",))
+@register_measure("shock_y", kind="float", units="cells", requires=("shock_of_run",))
 def shock_y(run: PointRun, **options) -> float:
-    """streamwise position of the bow shock on the centreline (NaN: no shock)"""
-    return _analysis("shock_position")(run.depth, run.solid, **options).shock_y
+    """streamwise position of the bow shock on the centreline (NaN: no disturbed zone at the tip)"""
+    return _shock(run, **options).shock_y
 
 
 @register_measure("stripe_wavelength", kind="float", units="cells", requires=("stripe_wavelength",))
