@@ -219,6 +219,33 @@ def test_shock_of_analyze_reproduce_and_sweep_is_one_number(capsys, tmp_path):
     assert rep["regime"] in ("subsonic", "detached", "attached") and rep["standoff"] > 0
 
 
+def test_stripes_and_roughness_of_analyze_and_sweep_are_one_number(capsys, tmp_path):
+    """The stripe measure reads the same rows in analyze, in the sweep measures and in the Fig. 5
+    case (the downstream half of an open chute: developed_rows); the sweep's roughness is the
+    analysis's (plane-detrended RMS)."""
+    import xarray as xr
+
+    from chuteflow.analysis.stripes import developed_rows, measure_stripes
+    from chuteflow.io import open_run
+
+    rc, _, err = _cli(capsys, "-q", "sweep", "fig5b", "--vary", "rules.delta=10", "--set", "run.steps=800", "--serial",
+                      "--out", tmp_path / "s.zarr", "-m", "stripe_wavelength", "-m", "roughness:field=depth")
+    assert rc == 0, err
+    pt = xr.open_zarr(tmp_path / "s.zarr").load()
+    seed = int(pt["run_seed"].values.ravel()[0])
+    rc, _, err = _cli(capsys, "-q", "run", "fig5b", "--out", tmp_path / "f.nc", "--set", "run.steps=800",
+                      "--set", f"run.seed={seed}")
+    assert rc == 0, err
+    rc, text, err = _cli(capsys, "analyze", tmp_path / "f.nc", "--what", "stripes,roughness", "--json")
+    assert rc == 0, err
+    res = json.loads(text)["results"]
+    d = open_run(tmp_path / "f.nc").data["depth"].values[-1]
+    reproduction = measure_stripes(d, rows=developed_rows(d.shape[0], periodic=False)).wavelength  # the Fig. 5 call
+    assert float(pt["stripe_wavelength"].values.ravel()[0]) == pytest.approx(res["stripes"]["wavelength"], rel=1e-12)
+    assert res["stripes"]["wavelength"] == pytest.approx(reproduction, rel=1e-12)
+    assert float(pt["roughness"].values.ravel()[0]) == pytest.approx(res["roughness"]["roughness"][-1], rel=1e-9)
+
+
 def test_shock_says_not_applicable_where_it_cannot_judge(tmp_path):
     from chuteflow.analysis import analyze_dataset
 

@@ -20,7 +20,7 @@ from .lattice import lattice_holds, lattice_modes
 from .roughness import roughness_growth, roughness_series
 from .shocks import MOVING_WINDOW, centreline_profile, shock_of_run, shock_position
 from .slopes import slope_histogram
-from .stripes import crests_and_troughs, measure_stripes, streamwise_mean_profile
+from .stripes import MIN_STRIPES, crests_and_troughs, developed_rows, measure_stripes, streamwise_mean_profile
 from .velocity import velocity_at_extrema, velocity_profiles
 
 __all__ = ["ANALYSES", "NotApplicable", "PRECONDITIONS", "analyze_dataset", "run_config", "snapshot",
@@ -214,6 +214,8 @@ def _measure(ds, name: str, o: dict, *, time, last):
         _need(not obstacle, "the domain holds an obstacle: the slopes at its faces are not a repose angle")
         _at_rest(ds, sol)
         field = snapshot(ds, "height" if "height" in ds else "depth", time)
+        b = cfg.get("boundary", {})
+        o.setdefault("periodic", (b.get("top", "periodic") == "periodic", b.get("left", "periodic") == "periodic"))
         return slope_histogram(field, solid=sol, **o).to_dict()
     if name == "roughness":
         det = o.pop("detrend_method", "plane")
@@ -240,10 +242,12 @@ def _measure(ds, name: str, o: dict, *, time, last):
         _need(not obstacle, "the domain holds an obstacle: its wake is not a stripe pattern")
         d = snapshot(ds, "depth", time)
         ct_opts = {k: o.pop(k) for k in ("prominence", "distance", "periodic") if k in o}
+        rows = o.setdefault("rows", developed_rows(d.shape[0], periodic=cfg.get("boundary", {}).get("top", "periodic")
+                                                   == "periodic"))
         res = measure_stripes(d, solid=sol, **o).to_dict()
-        _need(res["n_stripes"] >= 2, f"{res['n_stripes']:.2f} wavelengths across the chute (the strongest mode, "
-                                     f"{res['wavelength']:.3g} cells): a stripe pattern needs >= 2")
-        ct = crests_and_troughs(streamwise_mean_profile(d, solid=sol), **ct_opts)
+        _need(res["n_stripes"] >= MIN_STRIPES, f"{res['n_stripes']:.2f} wavelengths across the chute (the strongest "
+                                               f"mode, {res['wavelength']:.3g} cells): a stripe pattern needs >= 2")
+        ct = crests_and_troughs(streamwise_mean_profile(d, rows=rows, solid=sol), **ct_opts)
         res["crests"], res["troughs"] = ct.crests.tolist(), ct.troughs.tolist()
         return res
     if name == "velocity":

@@ -10,7 +10,7 @@ from scipy.signal import find_peaks
 
 from ._common import Result, as_field, as_mask
 
-__all__ = ["StripeSpectrum", "StripeMeasurement", "CrestsTroughs", "stripe_spectrum",
+__all__ = ["MIN_STRIPES", "developed_rows", "StripeSpectrum", "StripeMeasurement", "CrestsTroughs", "stripe_spectrum",
            "measure_stripes", "stripe_wavelength", "stripe_amplitude", "streamwise_mean_profile",
            "crests_and_troughs"]
 
@@ -51,6 +51,19 @@ def _window(nx, window):
     if window == "hann":
         return np.hanning(nx)
     raise ValueError("window must be None/'none' or 'hann'")
+
+
+#: fewer wavelengths than this across the chute are no stripe pattern (``analyze`` says "not
+#: applicable", the sweep measures record NaN)
+MIN_STRIPES = 2.0
+
+
+def developed_rows(ny: int, *, periodic: bool) -> slice:
+    """The rows a stripe measure reads: all of them on a streamwise-periodic chute; on an open one
+    the downstream half, away from the outlet row (``ny // 2 .. ny - 3``), where the pattern has
+    grown from the inlet (the rows of the Fig. 5 reproduction, of ``analyze`` and of the sweep
+    measures ``stripe_wavelength``/``stripe_amplitude``)."""
+    return slice(0, ny) if periodic else slice(ny // 2, ny - 3)
 
 
 def stripe_spectrum(depth, *, rows=None, solid=None, window=None) -> StripeSpectrum:

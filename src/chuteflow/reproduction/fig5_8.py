@@ -29,7 +29,7 @@ from scipy.signal import find_peaks
 from chuteflow.analysis import lattice_vectors
 from chuteflow.analysis.chevrons import dominant_ridge_line as _dominant, wall_ridge_lines
 from chuteflow.analysis.lattice import lattice_holds, lattice_modes as _lattice
-from chuteflow.analysis.stripes import crests_and_troughs, measure_stripes
+from chuteflow.analysis.stripes import crests_and_troughs, developed_rows, measure_stripes
 from chuteflow.config import load_config
 from chuteflow.model import Model
 from chuteflow.reproduction.base import CaseResult, Claim, register_case, run_started
@@ -202,7 +202,7 @@ def run_fig5(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     m.step(m.config.run.steps)
     d = m.state.depth()
     ny, nx = d.shape
-    rows = slice(ny // 2, ny - 3)          # the downstream half, away from the outlet row
+    rows = developed_rows(ny, periodic=m.config.boundary.top.value == "periodic")  # downstream half
     sub = d[rows]
     st = measure_stripes(d, rows=rows)
     ly, lx = _corr_length(sub, 0), _corr_length(sub, 1)

@@ -419,14 +419,11 @@ def volume(run: PointRun) -> float:
 
 
 def _plane_rms(z: np.ndarray, solid: np.ndarray) -> float:
-    fl = ~solid
-    if not fl.any():
-        return math.nan
-    yy, xx = np.nonzero(fl)
-    a = np.column_stack([np.ones(yy.size), xx, yy]).astype(float)
-    coef, *_ = np.linalg.lstsq(a, z[fl], rcond=None)
-    r = z[fl] - a @ coef
-    return float(np.sqrt(np.mean(r * r)))
+    """:func:`chuteflow.analysis.roughness` about the least-squares plane (what ``analyze`` and
+    the Fig. 3 case measure); NaN without an open cell."""
+    from chuteflow.analysis.roughness import roughness as rms
+
+    return rms(z, solid=solid) if (~solid).any() else math.nan
 
 
 @register_measure("roughness", kind="float", units="h.u.")
@@ -465,7 +462,9 @@ def _growth(run: PointRun, record: Record) -> float:
     r = np.array([_plane_rms(d, run.solid) for d in series])
     if len(r) < 2 or not np.all(np.isfinite(r)) or r[0] <= 0 or r[-1] <= 0:
         return math.nan
-    return float(np.log(r[-1] / r[0]) / (steps[-1] - steps[0]))
+    from chuteflow.analysis.roughness import roughness_growth as fit
+
+    return fit(r, steps).rate  # the log-linear fit of analyze; through two records, log(R1/R0)/steps
 
 
 @register_measure("roughness_growth", kind="float", units="1/step", record=Record(last=0.5, every=None))
@@ -525,14 +524,28 @@ def shock_y(run: PointRun, **options) -> float:
 
 @register_measure("stripe_wavelength", kind="float", units="cells", requires=("stripe_wavelength",))
 def stripe_wavelength(run: PointRun, **options) -> float:
-    """dominant cross-stream wavelength of the depth (streamwise stripes, Fig. 5)"""
-    return _analysis("stripe_wavelength")(run.depth, solid=run.solid, **options)
+    """dominant cross-stream wavelength of the depth (streamwise stripes, Fig. 5), over the developed rows (NaN: no pattern)"""
+    return _stripes(run, options, "wavelength")
+
+
+def _stripes(run: PointRun, options, what: str) -> float:
+    """The stripe measure of ``analyze`` (:func:`chuteflow.analysis.measure_stripes` over the rows
+    it and the Fig. 5 case read, :func:`developed_rows`); NaN where ``analyze`` says "not
+    applicable": an obstacle, or fewer than MIN_STRIPES wavelengths across."""
+    from chuteflow.analysis.stripes import MIN_STRIPES, developed_rows
+
+    if run.solid.any():
+        return math.nan
+    periodic = run.config.boundary.top.value == "periodic"
+    st = _analysis("measure_stripes")(run.depth, solid=run.solid,
+                                      **{"rows": developed_rows(run.depth.shape[0], periodic=periodic), **options})
+    return getattr(st, what) if st.n_stripes >= MIN_STRIPES else math.nan
 
 
 @register_measure("stripe_amplitude", kind="float", units="h.u.", requires=("stripe_amplitude",))
 def stripe_amplitude(run: PointRun, **options) -> float:
     """amplitude of the dominant cross-stream mode of the depth"""
-    return _analysis("stripe_amplitude")(run.depth, solid=run.solid, **options)
+    return _stripes(run, options, "amplitude")
 
 
 def _bump(run: PointRun, record: Record, **options):
