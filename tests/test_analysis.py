@@ -271,7 +271,8 @@ def test_velocity_at_extrema_stripe_pattern():
     ct = crests_and_troughs(depth_profile)
     ev = velocity_at_extrema(u, w, ct.crests, ct.troughs, profile=depth_profile)
     assert ev.slowest_on_crests and ev.u_crests == pytest.approx(1.5) and ev.u_troughs == pytest.approx(2.5)
-    assert set(ev.u_extrema) == {0, 10, 20, 30, 40, 50}
+    assert np.allclose(ev.u_extrema, [0, 10, 20, 30, 40, 50])  # sub-cell positions, here on the cells
+    assert ev.w_gradient_correlation == pytest.approx(1.0)
     assert ev.w_ratio < 1e-9 and ev.w_abs_max == pytest.approx(0.3, rel=0.02)
     assert ev.w_toward_crests == pytest.approx(1.0)
     assert velocity_at_extrema(u, -w, ct.crests, ct.troughs, profile=depth_profile).w_toward_crests == pytest.approx(-1.0)

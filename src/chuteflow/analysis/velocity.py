@@ -9,7 +9,8 @@ from scipy.signal import find_peaks
 
 from ._common import Result
 
-__all__ = ["VelocityProfiles", "ExtremaVelocities", "velocity_profiles", "velocity_at_extrema"]
+__all__ = ["ExtremaVelocities", "VelocityProfiles", "gradient_correlation", "interp_periodic", "periodic_extrema",
+           "velocity_at_extrema", "velocity_profiles"]
 
 
 def _stack(a, name):
@@ -95,12 +96,15 @@ class ExtremaVelocities(Result):
 
     ``u_crests``, ``u_troughs``: mean streamwise velocity at crest / trough columns;
     ``slowest_on_crests``: ``u_crests < u_troughs``;
-    ``u_extrema``: x of the local extrema of ``u``; ``w_at_u_extrema``: mean ``|w|`` there;
+    ``u_extrema``: sub-cell x of the local extrema of ``u`` (:func:`periodic_extrema`);
+    ``w_at_u_extrema``: mean ``|w|`` there, interpolated (:func:`interp_periodic`);
     ``w_abs_max``: ``max |w|``; ``w_ratio = w_at_u_extrema / w_abs_max`` (small: the spanwise
     velocity vanishes at the extrema of ``u``);
     ``w_toward_crests``: when a ``profile`` is given, ``sum_x w(x) p'(x) / sum |w p'|`` in
     [-1, 1], + meaning spanwise motion up the cross-stream slope, toward the crests (the CA's
-    reversed circulation), - toward the troughs (as in experiments); None otherwise.
+    reversed circulation), - toward the troughs (as in experiments); None otherwise;
+    ``w_gradient_correlation``: :func:`gradient_correlation` of ``w`` with the profile (the Fig. 5
+    case's criterion), None without a profile.
     """
 
     u_crests: float
@@ -111,6 +115,48 @@ class ExtremaVelocities(Result):
     w_abs_max: float
     w_ratio: float
     w_toward_crests: float | None
+    w_gradient_correlation: float | None
+
+
+def periodic_extrema(v, *, prominence=0.25) -> tuple[np.ndarray, np.ndarray]:
+    """Sub-cell positions ``(minima, maxima)`` of the local extrema of a periodic profile ``v``:
+    peaks of prominence ``>= prominence * ptp(v)``, each refined to the vertex of the parabola
+    through it and its two neighbours (clipped to half a cell)."""
+    v = np.asarray(v, float)
+    n = v.size
+    out = []
+    for sgn in (-1.0, 1.0):
+        t = np.concatenate([v, v, v]) * sgn
+        idx, _ = find_peaks(t, prominence=prominence * np.ptp(v))
+        idx = idx[(idx >= n) & (idx < 2 * n)]
+        pos = []
+        for i in idx:
+            left, c, right = t[i - 1], t[i], t[i + 1]
+            den = left - 2 * c + right
+            off = 0.5 * (left - right) / den if den < 0 else 0.0
+            pos.append(((i - n) + float(np.clip(off, -0.5, 0.5))) % n)
+        out.append(np.asarray(pos))
+    return out[0], out[1]
+
+
+def interp_periodic(f, x) -> np.ndarray:
+    """``f`` (periodic, on integer x) linearly interpolated at the positions ``x``."""
+    f = np.asarray(f, float)
+    x = np.asarray(x, float)
+    n = f.size
+    i = np.floor(x).astype(int) % n
+    t = x - np.floor(x)
+    return (1 - t) * f[i] + t * f[(i + 1) % n]
+
+
+def gradient_correlation(w, profile) -> float:
+    """Correlation coefficient of ``w(x)`` with the centred periodic slope ``p'(x) = (p(x+1) -
+    p(x-1)) / 2`` of the depth profile: + the spanwise flow runs up the slope, toward the crests;
+    0 when either is constant."""
+    w = np.asarray(w, float)
+    p = np.asarray(profile, float)
+    grad = (np.roll(p, -1) - np.roll(p, 1)) / 2
+    return float(np.corrcoef(w, grad)[0, 1]) if np.std(w) > 0 and np.std(grad) > 0 else 0.0
 
 
 def velocity_at_extrema(u, w, crests, troughs, *, profile=None, prominence=0.25) -> ExtremaVelocities:
@@ -130,17 +176,10 @@ def velocity_at_extrema(u, w, crests, troughs, *, profile=None, prominence=0.25)
     tr = np.asarray(troughs, int).ravel()
     if cr.size == 0 or tr.size == 0:
         raise ValueError("need at least one crest and one trough")
-    n = u.size
-    ext = []
-    span = float(np.ptp(u))
-    if span > 0:
-        tiled = np.concatenate([u, u, u])
-        for sgn in (1.0, -1.0):
-            idx, _ = find_peaks(sgn * tiled, prominence=prominence * span)
-            ext.extend((idx[(idx >= n) & (idx < 2 * n)] - n).tolist())
-    ext = np.unique(np.asarray(ext, int))
+    lo, hi = periodic_extrema(u, prominence=prominence) if np.ptp(u) > 0 else (np.array([]), np.array([]))
+    ext = np.sort(np.concatenate([lo, hi]))
     wmax = float(np.abs(w).max())
-    w_ext = float(np.abs(w[ext]).mean()) if ext.size else float("nan")
+    w_ext = float(np.abs(interp_periodic(w, ext)).mean()) if ext.size else float("nan")
     ratio = w_ext / wmax if (wmax > 0 and ext.size) else float("nan")
     toward = None
     if profile is not None:
@@ -150,7 +189,10 @@ def velocity_at_extrema(u, w, crests, troughs, *, profile=None, prominence=0.25)
         dp = 0.5 * (np.roll(p, -1) - np.roll(p, 1))
         den = np.sum(np.abs(w * dp))
         toward = float(np.sum(w * dp) / den) if den > 0 else 0.0
+        corr = gradient_correlation(w, p)
+    else:
+        corr = None
     uc, ut = float(u[cr].mean()), float(u[tr].mean())
     return ExtremaVelocities(u_crests=uc, u_troughs=ut, slowest_on_crests=bool(uc < ut),
                              u_extrema=ext, w_at_u_extrema=w_ext, w_abs_max=wmax, w_ratio=ratio,
-                             w_toward_crests=toward)
+                             w_toward_crests=toward, w_gradient_correlation=corr)

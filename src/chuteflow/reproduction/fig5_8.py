@@ -30,6 +30,7 @@ from chuteflow.analysis import lattice_vectors
 from chuteflow.analysis.chevrons import dominant_ridge_line as _dominant, wall_ridge_lines
 from chuteflow.analysis.lattice import lattice_holds, lattice_modes as _lattice
 from chuteflow.analysis.stripes import crests_and_troughs, developed_rows, measure_stripes
+from chuteflow.analysis.velocity import gradient_correlation, interp_periodic, periodic_extrema
 from chuteflow.config import load_config
 from chuteflow.model import Model
 from chuteflow.reproduction.base import CaseResult, Claim, register_case, run_started
@@ -135,48 +136,21 @@ def _spacing_cv(d: np.ndarray, block: int = 5, prominence: float = 0.25):
 
 def _velocity_profiles(m: Model, steps: int):
     """Mass-weighted mean hop per step (cells/step) of each streamwise column over ``steps``
-    steps: ``v_x(x) = sum(moved * hop_x) / sum(moved)`` over all rows and steps, likewise
-    ``v_y``; and the depth profile averaged over the same steps."""
-    ny, nx = m.state.shape
-    mass = np.zeros(nx)
-    mx = np.zeros(nx)
-    my = np.zeros(nx)
-    depth = np.zeros(nx)
-    diag: dict = {}
+    steps (:func:`chuteflow.analysis.velocity_profiles`, weighting "moved", the call ``analyze
+    --what velocity`` makes): ``v_x(x) = sum(moved * hop_x) / sum(moved)`` over all rows and
+    steps, likewise ``v_y``; and the depth profile averaged over the same steps."""
+    from chuteflow.analysis.velocity import velocity_profiles
+
+    moved, hop_x, hop_y, depth = [], [], [], []
     for _ in range(steps):
+        diag: dict = {}
         m.step(1, diagnostics=diag)
-        mv = diag["moved"] / SCALE
-        mass += mv.sum(axis=0)
-        mx += (mv * diag["hop_x"]).sum(axis=0)
-        my += (mv * diag["hop_y"]).sum(axis=0)
-        depth += m.state.depth().mean(axis=0)
-    safe = np.maximum(mass, 1e-300)
-    return mx / safe, my / safe, depth / steps
-
-
-def _extrema(v: np.ndarray, prominence: float = 0.25):
-    """Sub-cell positions of the minima and maxima of a periodic profile (parabolic vertex)."""
-    n = v.size
-    out = {}
-    for kind, s in (("min", -1.0), ("max", 1.0)):
-        t = np.concatenate([v, v, v]) * s
-        idx, _ = find_peaks(t, prominence=prominence * np.ptp(v))
-        idx = idx[(idx >= n) & (idx < 2 * n)]
-        pos = []
-        for i in idx:
-            l, c, r = t[i - 1], t[i], t[i + 1]
-            den = l - 2 * c + r
-            off = 0.5 * (l - r) / den if den < 0 else 0.0
-            pos.append(((i - n) + float(np.clip(off, -0.5, 0.5))) % n)
-        out[kind] = np.asarray(pos)
-    return out["min"], out["max"]
-
-
-def _interp_periodic(f: np.ndarray, x: np.ndarray) -> np.ndarray:
-    n = f.size
-    i = np.floor(x).astype(int) % n
-    t = x - np.floor(x)
-    return (1 - t) * f[i] + t * f[(i + 1) % n]
+        moved.append(diag["moved"] / SCALE)
+        hop_x.append(diag["hop_x"])
+        hop_y.append(diag["hop_y"])
+        depth.append(m.state.depth().mean(axis=0))
+    vp = velocity_profiles(moved, hop_x, hop_y, weighting="moved", solid=m.state.solid)
+    return vp.w, vp.u, np.mean(depth, axis=0)
 
 
 # ----------------------------------------------------------------------------- Figs. 6-7 helpers
@@ -238,16 +212,15 @@ def run_fig5(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     else:
         v_crest = v_trough = float("nan")
     slower = bool(striped and v_crest < v_trough)
-    vmin, vmax = _extrema(vy)
+    vmin, vmax = periodic_extrema(vy)
     ext = np.concatenate([vmin, vmax])
     scale = float(np.abs(vx).max())
     if striped and ext.size and scale > 0:
-        at_ext = float(np.abs(_interp_periodic(vx, ext)).mean() / scale)
+        at_ext = float(np.abs(interp_periodic(vx, ext)).mean() / scale)
     else:
         at_ext = float("nan")
     vanishes = bool(striped and at_ext <= T["spanwise_at_extrema"])
-    grad = (np.roll(prof, -1) - np.roll(prof, 1)) / 2
-    toward = float(np.corrcoef(vx, grad)[0, 1]) if np.std(vx) > 0 and np.std(grad) > 0 else 0.0
+    toward = gradient_correlation(vx, prof)
     claims += [
         Claim("5", "streamwise velocity lower on crests than in troughs",
               "slowest in the crests, fastest in the troughs (Fig. 5c)",
