@@ -68,6 +68,8 @@ class SlopeHistogram(Result):
     ----------
     counts, edges : histogram of ``total`` slope (``len(edges) == len(counts) + 1``).
     cutoff : the ``quantile`` of the slopes (a robust maximum).
+    axis_cutoff : the same quantile of the steepest axis slope ``max(s_X, s_Y)``, the quantity
+        Eq. (3) cuts off at ``1/beta`` (the Fig. 2 case's first claim).
     maximum, mean : plain maximum and mean slope.
     quantile : the quantile used for ``cutoff``.
     n_cells : number of cells measured (fluid cells).
@@ -76,6 +78,7 @@ class SlopeHistogram(Result):
     counts: np.ndarray
     edges: np.ndarray
     cutoff: float
+    axis_cutoff: float
     maximum: float
     mean: float
     quantile: float
@@ -108,13 +111,15 @@ def slope_histogram(height, *, periodic=(True, True), bins=50, range=None, solid
     """
     if not 0.0 < quantile <= 1.0:
         raise ValueError("quantile must lie in (0, 1]")
-    _, _, total = cell_slopes(height, periodic=periodic, solid=solid)
+    sy, sx, total = cell_slopes(height, periodic=periodic, solid=solid)
     sol = as_mask(solid, total.shape)
     vals = total[~sol]
     if vals.size == 0:
         raise ValueError("no fluid cells to measure")
     counts, edges = np.histogram(vals, bins=bins, range=range)
+    axis = np.maximum(sy, sx)[~sol]
     return SlopeHistogram(counts=counts, edges=edges, cutoff=float(np.quantile(vals, quantile)),
+                          axis_cutoff=float(np.quantile(axis, quantile)),
                           maximum=float(vals.max()), mean=float(vals.mean()),
                           quantile=float(quantile), n_cells=int(vals.size))
 

@@ -42,7 +42,7 @@ def _f(x, nd=4):
 
 @register_case("2", "Relaxation to the angle of repose: the slope histogram is cut off at 1/beta")
 def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
-    from chuteflow.analysis.slopes import cell_slopes
+    from chuteflow.analysis.slopes import cell_slopes, slope_histogram as slopes
 
     t0 = time.perf_counter()
     steps = 600 if fast else 3000
@@ -64,8 +64,9 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     comp1, total1 = stats(z1)
     crit = 1.0 / beta
     q = 0.995
-    cut_comp0, cut_comp = float(np.quantile(comp0, q)), float(np.quantile(comp1, q))
-    cut_total = float(np.quantile(total1, q))
+    # the cutoffs of ``chuteflow analyze --what slopes`` (analysis.slope_histogram)
+    before, after = (slopes(z, periodic=periodic, solid=m.state.solid, quantile=q) for z in (z0, z1))
+    cut_comp0, cut_comp, cut_total = before.axis_cutoff, after.axis_cutoff, after.cutoff
     # cells flatter than half the critical slope: are they at peaks and in valleys?
     low = comp1 < 0.5 * crit
     lo_q, hi_q = np.quantile(z1, [0.25, 0.75])
@@ -129,8 +130,10 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
 
 
 def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
-    from chuteflow.analysis.bumps import bump_velocity
+    from chuteflow.analysis.bumps import bump_velocity, spacetime_diagram
+    from chuteflow.analysis.flow import flow_means
     from chuteflow.analysis.roughness import roughness, roughness_growth
+    from chuteflow.kernels.fixedpoint import INV_SCALE
 
     early, every = 120, 1
     settle = 400 if fast else 1200
@@ -146,12 +149,16 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
         ts.append(m.state.step)
     m.step(settle)
     r_mid = roughness(m.state.depth())
-    st, diag, flux, moved = [], {}, 0.0, 0.0
+    depths, fluxes, diag, flux, moved = [], [], {}, 0.0, 0.0
     for _ in range(window):
         m.step(1, diagnostics=diag)
-        st.append(m.state.depth().mean(axis=1))
+        depths.append(m.state.depth())
+        fluxes.append(diag["moved"] * diag["hop_y"] * INV_SCALE)
         flux += float((diag["moved"] * diag["hop_y"]).sum())
         moved += float(diag["moved"].sum())
+    # the mean flux and the space-time diagram as ``analyze --what flow,bumps`` computes them
+    mean_flux = flow_means(np.array(depths), flux_y=np.array(fluxes)).mean_flux
+    st = spacetime_diagram(np.array(depths))
     d_end = m.state.depth()
     r_end = roughness(d_end)
     # growth phase: from the start until the roughness first reaches half its early maximum
@@ -162,11 +169,10 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
         growth = roughness_growth(rs, ts, stop=stop, floor=1e-9).rate
     except ValueError:
         growth = 0.0
-    st = np.array(st)
     bv = bump_velocity(st, dt=1.0)
     return {"cfg": cfg, "g0": cfg.rules.g0, "growth": growth, "r_early": rs[-1], "r_mid": r_mid, "r_end": r_end,
             "rel_rough": r_end / max(depth0, 1e-12), "bump_velocity": bv.velocity, "bump_dir": bv.direction,
-            "grain_speed": flux / moved if moved else 0.0, "flux": flux / window / d_end.size / 2**24,
+            "grain_speed": flux / moved if moved else 0.0, "flux": mean_flux,
             "depth": d_end, "spacetime": st}
 
 
