@@ -184,6 +184,9 @@ def surface3d(ax, height=None, *, solid=None, stride: int | None = None, cmap="v
                     shade=False)
     ax.set_box_aspect((nx, ny, z_aspect * max(nx, ny)))
     ax.view_init(elev=elev, azim=azim)
+    from matplotlib.ticker import MaxNLocator
+
+    ax.zaxis.set_major_locator(MaxNLocator(4))  # the z axis is short: default ticks overlap
     ax.set_xlabel("x (cells)")
     ax.set_ylabel("y (cells, downhill)")
     if colorbar:  # the colours are the heights: the bar reads them (and replaces the z label,
@@ -292,7 +295,10 @@ def velocity_profiles(ax, vx=None, vy=None, *, solid=None, depth=None, rows=None
         ax2.set_ylabel("mean depth (h.u.)")
         h2, l2 = ax2.get_legend_handles_labels()
         handles, labels = handles + h2, labels + l2
-    ax.legend(handles, labels, frameon=False, loc="best")
+    # below the axes: "best" on the first axes does not see the depth curve of the twin axes,
+    # and inside the axes the lines of a striped flow fill every corner
+    ax.legend(handles, labels, frameon=False, loc="upper center", bbox_to_anchor=(0.5, -0.13),
+              ncols=len(labels))
     _title(ax, title, "velocity profiles")
     return fig
 
