@@ -43,7 +43,7 @@ def _scalar(v) -> str:
 @app.command()
 def analyze(
     run: Path = typer.Argument(..., help="a run output (.nc or .zarr)"),
-    what: Optional[List[str]] = typer.Option(None, "--what", "-w", help="analyses to run (repeatable or comma-separated; default: all; a measure whose preconditions fail says 'not applicable' and why)"),
+    what: Optional[List[str]] = typer.Option(None, "--what", "-w", metavar="NAMES", help="analyses to run (repeatable or comma-separated; default: all; a measure whose preconditions fail says 'not applicable' and why)"),
     time: Optional[int] = typer.Option(None, "--time", "-t", help="step of the snapshot for single-field analyses (default: the last)"),
     last: Optional[int] = typer.Option(None, "--last", help="use only the last N snapshots for time-series analyses"),
     as_json: bool = typer.Option(False, "--json", help="print the full results as JSON"),

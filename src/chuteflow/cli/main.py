@@ -30,7 +30,7 @@ app.add_typer(config_app, name="config")
 
 _STATE = {"debug": False}
 
-SetOpt = typer.Option(None, "--set", help="override a parameter: section.key=value (repeatable)")
+SetOpt = typer.Option(None, "--set", metavar="KEY=VALUE", help="override a parameter: section.key=value (repeatable)")
 
 
 def _version(value: bool) -> None:

@@ -18,7 +18,7 @@ from chuteflow.io.safety import check_target
 
 @app.command()
 def reproduce(
-    figures: Optional[List[str]] = typer.Argument(None, help="figures to reproduce (2 3 4 5 6 7 8; default: all)"),
+    figures: Optional[List[str]] = typer.Argument(None, metavar="FIGURE", help="figures to reproduce (2 3 4 5 6 7 8; default: all)"),
     out: Path = typer.Option(Path("report"), "--out", "-o", help="report folder"),
     sets: Optional[List[str]] = SetOpt,
     fast: bool = typer.Option(False, "--fast", help="small, CI-sized versions of each case"),

@@ -28,12 +28,12 @@ def _list_measures() -> None:
 @app.command()
 def sweep(
     config: Optional[str] = typer.Argument(None, help="TOML configuration file or scenario name (the base of every point)"),
-    vary: Optional[List[str]] = typer.Option(None, "--vary", "-v", help="KEY=START:STOP:STEP (inclusive) or KEY=v1,v2,... (repeatable: the product is swept)"),
+    vary: Optional[List[str]] = typer.Option(None, "--vary", "-v", metavar="KEY=VALUES", help="KEY=START:STOP:STEP (inclusive) or KEY=v1,v2,... (repeatable: the product is swept)"),
     out: Optional[Path] = typer.Option(None, "--out", "-o", help="the sweep's Zarr store (STORE.zarr); rerun to resume it"),
     seeds: Optional[int] = typer.Option(None, "--seeds", help="N replicas of every point with different seeds (a 'seed' dimension)"),
     seed: Optional[int] = typer.Option(None, "--seed", help="the sweep seed every point's run.seed is derived from (default: run.seed)"),
     common_seed: bool = typer.Option(False, "--common-seed", help="the same run.seed at every point of a replica (common random numbers)"),
-    measure: Optional[List[str]] = typer.Option(None, "--measure", "-m", help="a measure to record, NAME or NAME:key=value,... (repeatable; default: see --list-measures)"),
+    measure: Optional[List[str]] = typer.Option(None, "--measure", "-m", metavar="NAME", help="a measure to record, NAME or NAME:key=value,... (repeatable; default: see --list-measures)"),
     fields: Optional[str] = typer.Option(None, "--fields", help="also store the final fields: depth, surface, solid (comma-separated)"),
     steps: Optional[int] = typer.Option(None, "--steps", help="steps of every point (overrides run.steps)"),
     sets: Optional[List[str]] = SetOpt,
@@ -84,10 +84,10 @@ def sweep(
 def sweep_plot(
     store: Path = typer.Argument(..., help="a sweep store written by 'chuteflow sweep'"),
     out: Path = typer.Option(..., "--out", "-o", help="figure file: .png, .pdf or .svg"),
-    measure: Optional[str] = typer.Option(None, "--measure", "-m", help="what to draw (default: the regime, else the first measure)"),
+    measure: Optional[str] = typer.Option(None, "--measure", "-m", metavar="NAME", help="what to draw (default: the regime, else the first measure)"),
     x: Optional[str] = typer.Option(None, "--x", help="varied key along the horizontal axis"),
     y: Optional[str] = typer.Option(None, "--y", help="varied key along the vertical axis"),
-    sel: Optional[List[str]] = typer.Option(None, "--sel", help="fix another varied key: KEY=VALUE (nearest value; repeatable)"),
+    sel: Optional[List[str]] = typer.Option(None, "--sel", metavar="KEY=VALUE", help="fix another varied key: KEY=VALUE (nearest value; repeatable)"),
     title: Optional[str] = typer.Option(None, "--title", help="figure title"),
     dpi: int = typer.Option(150, "--dpi", help="resolution of PNG output", min=10, max=2400),
     overwrite: bool = typer.Option(False, "--overwrite", help="replace an existing figure file"),

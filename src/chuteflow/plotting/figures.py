@@ -194,6 +194,7 @@ def surface3d(ax, height=None, *, solid=None, stride: int | None = None, cmap="v
         from matplotlib.cm import ScalarMappable
 
         fig.colorbar(ScalarMappable(norm=norm, cmap=cm), ax=ax, shrink=0.6, pad=0.08, label=label)
+        ax.zaxis.set_ticklabels([])  # on a flat box they crowd into the bar; the bar gives the values
     else:
         ax.set_zlabel(label)
     ax.set_ylim(ny - 1, 0) if ny > 1 else None  # downhill away from the viewer's left
@@ -353,12 +354,13 @@ def spacetime(ax, data=None, *, times=None, along: str = "y", solid=None, anomal
 def regime_diagram(values, regimes=None, *, ys=None, ax=None, order: Sequence[str] | None = None,
                    colors: Mapping[str, str] | None = None, xlabel: str = "parameter",
                    ylabel: str | None = None, title: str | None = None, annotate: bool = False,
-                   figsize=(6.5, 3.0)) -> Figure:
+                   marks: Sequence[tuple[float, str, str]] = (), figsize=(6.5, 3.0)) -> Figure:
     """Categorical regime map over one parameter (a strip) or two (a scatter).
 
     ``values`` are the parameter values (or a mapping ``{value: regime}``), ``regimes`` the
     regime label of each; ``ys`` a second parameter for a 2D diagram. ``order`` fixes the legend
-    order of the regimes, ``colors`` their colours.
+    order of the regimes, ``colors`` their colours. ``marks``: ``(x, label, colour)`` reference
+    values, drawn as dashed vertical lines named in the legend.
     """
     if regimes is None:
         if not isinstance(values, Mapping):
@@ -402,8 +404,10 @@ def regime_diagram(values, regimes=None, *, ys=None, ax=None, order: Sequence[st
     else:
         ax.set_ylabel(ylabel or "parameter 2")
     ax.set_xlabel(xlabel)
+    for x, label, colour in marks:
+        ax.axvline(x, color=colour, ls="--", label=label)
     ax.legend(frameon=False, loc="upper center", bbox_to_anchor=(0.5, -0.25 if yv is None else -0.15),
-              ncol=min(len(kinds), 4))
+              ncol=min(len(kinds) + len(marks), 4))
     _title(ax, title, "flow regimes")
     return fig
 

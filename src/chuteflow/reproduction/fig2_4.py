@@ -150,6 +150,7 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
     m.step(settle)
     r_mid = roughness(m.state.depth())
     depths, fluxes, diag, flux, moved = [], [], {}, 0.0, 0.0
+    steps = np.arange(m.state.step + 1, m.state.step + window + 1)  # the window's steps of the run
     for _ in range(window):
         m.step(1, diagnostics=diag)
         depths.append(m.state.depth())
@@ -173,7 +174,7 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
     return {"cfg": cfg, "g0": cfg.rules.g0, "growth": growth, "r_early": rs[-1], "r_mid": r_mid, "r_end": r_end,
             "rel_rough": r_end / max(depth0, 1e-12), "bump_velocity": bv.velocity, "bump_dir": bv.direction,
             "grain_speed": flux / moved if moved else 0.0, "flux": mean_flux,
-            "depth": d_end, "spacetime": st}
+            "depth": d_end, "spacetime": st, "spacetime_steps": steps}
 
 
 _SEEDS3 = (0, 1, 2)
@@ -257,7 +258,7 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
         images["Fig. 3: depth at the end of the runs (seed 0)"] = save_figure(fig, out / "fig3.png", dpi=80)
         fig, axs = _figure(3, size=(5.2, 3.8))
         for ax, k in zip(axs, "abc"):
-            spacetime(ax, r[k]["spacetime"], anomaly=True,
+            spacetime(ax, r[k]["spacetime"], anomaly=True, times=r[k]["spacetime_steps"],
                       title=f"g0 = {r[k]['g0']:g}: v = {st[k]['bump_velocity'][0]:+.3f} cells/step")
         images["Fig. 3: space-time diagrams of the x-averaged depth (seed 0)"] = \
             save_figure(fig, out / "fig3_spacetime.png", dpi=80)
@@ -433,10 +434,8 @@ def _fig4_images(out_dir: Path, m, mp, phi0, sweep_rows) -> dict:
     images["Fig. 4: 3D view of the depth past the wedge and the pyramid (like the paper's Fig. 4b)"] = \
         save_figure(fig, out / "fig4_surface.png", dpi=80)
     fig = regime_diagram([r[0] for r in sweep_rows], [r[1] for r in sweep_rows], order=REGIMES4, xlabel="phi",
-                         title="Fig. 4 regimes vs phi (dashed: the paper's 1.08, 1.13)")
-    ax = fig.axes[0]
-    ax.axvline(1.08, color="g", ls="--")
-    ax.axvline(1.13, color="r", ls="--")
+                         title="Fig. 4 regimes vs phi (the paper: detached above 1.08, attached above 1.13)",
+                         figsize=(6.5, 3.3), marks=[(1.08, "paper's 1.08", "g"), (1.13, "paper's 1.13", "r")])
     images["Fig. 4: regime diagram of the phi sweep"] = save_figure(fig, out / "fig4_regimes.png", dpi=80)
     return images
 
