@@ -128,6 +128,12 @@ def test_each_measure_says_not_applicable_where_the_answer_is_no():
     assert "not_applicable" in out["stripes"] and "not_applicable" in out["chevrons"]
     assert out["lattice"].get("is_lattice") is False or "not_applicable" in out["lattice"]
     assert "cutoff" in out["slopes"]  # at rest, no obstacle: the measure applies
+    # a roughness that does not grow exponentially (random levels), and a deposit at an obstacle: no growth rate
+    levels = 5 + rng.standard_normal((6, ny, nx)) * rng.permutation([0.2, 3.0, 0.5, 2.0, 0.1, 1.0])[:, None, None]
+    assert "does not grow exponentially" in analyze_dataset(_ds(levels), what=["roughness"])["roughness"]["growth"]["not_applicable"]
+    grown = 5 + rng.standard_normal((6, ny, nx)) * np.exp(0.3 * np.arange(6))[:, None, None]
+    assert analyze_dataset(_ds(grown), what=["roughness"])["roughness"]["growth"]["rate"] == pytest.approx(0.03, rel=0.1)
+    assert "obstacle" in analyze_dataset(_ds(grown, solid=disc), what=["roughness"])["roughness"]["growth"]["not_applicable"]
     noise = rng.standard_normal((1, 64, 64))
     assert analyze_dataset(_ds(noise), what=["lattice"])["lattice"]["is_lattice"] is False
 

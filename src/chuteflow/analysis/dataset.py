@@ -75,6 +75,10 @@ def run_config(ds) -> dict:
         return {}
 
 
+#: a growth rate is reported only where the log-linear fit explains this share of the variance
+MIN_GROWTH_R2 = 0.5
+
+
 class NotApplicable(Exception):
     """A measure's precondition fails on this data; the message says why."""
 
@@ -83,7 +87,8 @@ class NotApplicable(Exception):
 PRECONDITIONS = {
     "slopes": "the surface is at rest (unchanged between the last two snapshots) and has no obstacle: "
               "the slope cutoff is the angle of repose of a pile at rest",
-    "roughness": "a growth rate needs >= 4 snapshots",
+    "roughness": "a growth rate needs >= 4 snapshots, no obstacle, and an exponential growth (r2 >= 0.5 of the "
+                 "log-linear fit)",
     "bumps": "a streamwise-periodic chute (the space-time correlation is circular), >= 3 evenly spaced "
              "snapshots, spaced closely enough that a bump moves less than a quarter of the length between them",
     "shock": "an obstacle whose tip stands >= 3 rows from the inlet; the run's configuration (its inflow depth "
@@ -221,10 +226,16 @@ def _measure(ds, name: str, o: dict, *, time, last):
         det = o.pop("detrend_method", "plane")
         series = roughness_series(depth_series, detrend_method=det, solid=sol)
         res = {"times": t, "roughness": series}
-        if t.size >= 4:
-            res["growth"] = roughness_growth(series, t, **o).to_dict()
-        else:
+        if t.size < 4:
             res["growth"] = {"not_applicable": f"{t.size} snapshot(s): a growth rate needs >= 4"}
+        elif obstacle:
+            res["growth"] = {"not_applicable": "the domain holds an obstacle: its deposit grows, which is not a "
+                                               "roughness of the flow"}
+        else:
+            fit = roughness_growth(series, t, **o)
+            res["growth"] = fit.to_dict() if fit.r2 >= MIN_GROWTH_R2 else {
+                "not_applicable": f"the roughness does not grow exponentially (r2 = {fit.r2:.2f} of the log-linear fit, "
+                                  f"needs >= {MIN_GROWTH_R2}); pass --last to fit the growth phase only"}
         return to_jsonable(res)
     if name == "bumps":
         top = cfg.get("boundary", {}).get("top")
