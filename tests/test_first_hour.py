@@ -128,6 +128,12 @@ def test_each_measure_says_not_applicable_where_the_answer_is_no():
     assert "not_applicable" in out["stripes"] and "not_applicable" in out["chevrons"]
     assert out["lattice"].get("is_lattice") is False or "not_applicable" in out["lattice"]
     assert "cutoff" in out["slopes"]  # at rest, no obstacle: the measure applies
+    # a roughness that does not grow exponentially (random levels), and a deposit at an obstacle: no growth rate
+    levels = 5 + rng.standard_normal((6, ny, nx)) * rng.permutation([0.2, 3.0, 0.5, 2.0, 0.1, 1.0])[:, None, None]
+    assert "does not grow exponentially" in analyze_dataset(_ds(levels), what=["roughness"])["roughness"]["growth"]["not_applicable"]
+    grown = 5 + rng.standard_normal((6, ny, nx)) * np.exp(0.3 * np.arange(6))[:, None, None]
+    assert analyze_dataset(_ds(grown), what=["roughness"])["roughness"]["growth"]["rate"] == pytest.approx(0.03, rel=0.1)
+    assert "obstacle" in analyze_dataset(_ds(grown, solid=disc), what=["roughness"])["roughness"]["growth"]["not_applicable"]
     noise = rng.standard_normal((1, 64, 64))
     assert analyze_dataset(_ds(noise), what=["lattice"])["lattice"]["is_lattice"] is False
 
@@ -185,6 +191,88 @@ def test_mean_flow_is_one_measure_in_analyze_and_in_sweeps(tmp_path):
     assert flow["flux"][0] is None and flow["flux"][-1] > 0 and flow["source"] == "flux fields"
     assert float(ds["flow_flux"].values.ravel()[0]) == pytest.approx(flow["flux"][-1])
     assert float(ds["flow_speed"].values.ravel()[0]) == pytest.approx(flow["speed"][-1])
+
+
+def test_shock_of_analyze_reproduce_and_sweep_is_one_number(capsys, tmp_path):
+    """The Fig. 4 measure (chuteflow.analysis.shock_position through shock_of_run): the same run
+    gives the same regime, front, standoff and incoming flux from ``chuteflow analyze``, from the
+    reproduction's classifier and from a sweep point."""
+    import xarray as xr
+
+    from chuteflow.reproduction.fig2_4 import _fig4_run
+
+    over = ["grid.nx=60", "grid.ny=60", "obstacle.length=12", "obstacle.width=9", "run.steps=800"]
+    sets = [a for o in over for a in ("--set", o)]
+    rc, _, err = _cli(capsys, "-q", "sweep", "fig4", "--vary", "rules.phi=1.09", *sets, "--serial",
+                      "--out", tmp_path / "s.zarr", "-m", "regime", "-m", "standoff", "-m", "shock_y")
+    assert rc == 0, err
+    pt = xr.open_zarr(tmp_path / "s.zarr").load()
+    seed = int(pt["run_seed"].values.ravel()[0])
+    _, rep = _fig4_run("fig4", 1.09, fast=False, overrides=over + [f"run.seed={seed}"], steps=800)
+    # the flux fields of the last 100 steps, the window the reproduction and the sweep average over
+    last = "[0," + ",".join(str(s) for s in range(701, 801)) + "]"
+    rc, _, err = _cli(capsys, "-q", "run", "fig4", "--out", tmp_path / "f.nc", *sets, "--set", "rules.phi=1.09",
+                      "--set", f"run.seed={seed}", "--set", "run.flux=true", "--set", f"run.output_steps={last}")
+    assert rc == 0, err
+    rc, text, err = _cli(capsys, "analyze", tmp_path / "f.nc", "--what", "shock", "--json")
+    assert rc == 0, err
+    ana = json.loads(text)["results"]["shock"]
+    assert ana["flux_source"] == "flux fields of 100 record(s)"
+    assert str(pt["regime"].values.ravel()[0]) == rep["regime"] == ana["regime"]
+    assert float(pt["standoff"].values.ravel()[0]) == rep["standoff"] == ana["standoff"]
+    assert float(pt["shock_y"].values.ravel()[0]) == rep["front_y"] == ana["shock_y"]
+    assert ana["upstream_flux"] == pytest.approx(rep["upstream_flux"], abs=5e-4)
+    assert rep["regime"] in ("subsonic", "detached", "attached") and rep["standoff"] > 0
+
+
+def test_stripes_and_roughness_of_analyze_and_sweep_are_one_number(capsys, tmp_path):
+    """The stripe measure reads the same rows in analyze, in the sweep measures and in the Fig. 5
+    case (the downstream half of an open chute: developed_rows); the sweep's roughness is the
+    analysis's (plane-detrended RMS)."""
+    import xarray as xr
+
+    from chuteflow.analysis.stripes import developed_rows, measure_stripes
+    from chuteflow.io import open_run
+
+    rc, _, err = _cli(capsys, "-q", "sweep", "fig5b", "--vary", "rules.delta=10", "--set", "run.steps=800", "--serial",
+                      "--out", tmp_path / "s.zarr", "-m", "stripe_wavelength", "-m", "roughness:field=depth")
+    assert rc == 0, err
+    pt = xr.open_zarr(tmp_path / "s.zarr").load()
+    seed = int(pt["run_seed"].values.ravel()[0])
+    rc, _, err = _cli(capsys, "-q", "run", "fig5b", "--out", tmp_path / "f.nc", "--set", "run.steps=800",
+                      "--set", f"run.seed={seed}")
+    assert rc == 0, err
+    rc, text, err = _cli(capsys, "analyze", tmp_path / "f.nc", "--what", "stripes,roughness", "--json")
+    assert rc == 0, err
+    res = json.loads(text)["results"]
+    d = open_run(tmp_path / "f.nc").data["depth"].values[-1]
+    reproduction = measure_stripes(d, rows=developed_rows(d.shape[0], periodic=False)).wavelength  # the Fig. 5 call
+    assert float(pt["stripe_wavelength"].values.ravel()[0]) == pytest.approx(res["stripes"]["wavelength"], rel=1e-12)
+    assert res["stripes"]["wavelength"] == pytest.approx(reproduction, rel=1e-12)
+    assert float(pt["roughness"].values.ravel()[0]) == pytest.approx(res["roughness"]["roughness"][-1], rel=1e-9)
+
+
+def test_shock_says_not_applicable_where_it_cannot_judge(tmp_path):
+    from chuteflow.analysis import analyze_dataset
+
+    ny, nx = 60, 40
+    depth = np.full((2, ny, nx), 10.0)
+    yy, xx = np.mgrid[:ny, :nx]
+    disc = (yy - 30) ** 2 + (xx - 20) ** 2 < 25
+    periodic = {"rules": {"alpha": 0.04, "beta": 0.07}, "initial": {"depth": 10.0},
+                "boundary": {"top": "periodic", "bottom": "periodic"}}
+    why = {name: analyze_dataset(_ds(depth, solid=solid, config=cfg), what=["shock"])["shock"].get("not_applicable", "")
+           for name, solid, cfg in (("no obstacle", np.zeros((ny, nx), bool), periodic),
+                                    ("no configuration", disc, None),
+                                    ("no flux, no inlet", disc, periodic))}
+    assert "no obstacle" in why["no obstacle"]
+    assert "configuration" in why["no configuration"]
+    assert "stalled flow cannot be told" in why["no flux, no inlet"]
+    # with the inlet's counter a flow that stopped entering is stalled, not a standing shock
+    chute = {**periodic, "boundary": {"top": "inflow_depth", "inflow_depth": 10.0}}
+    ds = _ds(depth, solid=disc, config=chute).assign(inflow=("time", [0.0, 0.0]))
+    res = analyze_dataset(ds, what=["shock"])["shock"]
+    assert res["regime"] == "stalled" and res["flux_source"].startswith("inflow per inlet cell")
 
 
 # ----------------------------------------------------------------------------- everyday tasks

@@ -11,11 +11,12 @@ from pathlib import Path
 
 import numpy as np
 
+from chuteflow.analysis.shocks import MOVING_WINDOW, REGIMES
 from chuteflow.config import load_config
 from chuteflow.model import Model
 from chuteflow.resolve import resolve_config
 from chuteflow.reproduction.base import CaseResult, Claim, register_case, run_started
-from chuteflow.sweeps.measures import Record
+from chuteflow.sweeps.measures import MOVING_RECORD, inflow_depth, shock_of_config
 
 # ----------------------------------------------------------------------------- helpers
 
@@ -42,7 +43,7 @@ def _f(x, nd=4):
 
 @register_case("2", "Relaxation to the angle of repose: the slope histogram is cut off at 1/beta")
 def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
-    from chuteflow.analysis.slopes import cell_slopes
+    from chuteflow.analysis.slopes import cell_slopes, slope_histogram as slopes
 
     t0 = time.perf_counter()
     steps = 600 if fast else 3000
@@ -64,8 +65,9 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     comp1, total1 = stats(z1)
     crit = 1.0 / beta
     q = 0.995
-    cut_comp0, cut_comp = float(np.quantile(comp0, q)), float(np.quantile(comp1, q))
-    cut_total = float(np.quantile(total1, q))
+    # the cutoffs of ``chuteflow analyze --what slopes`` (analysis.slope_histogram)
+    before, after = (slopes(z, periodic=periodic, solid=m.state.solid, quantile=q) for z in (z0, z1))
+    cut_comp0, cut_comp, cut_total = before.axis_cutoff, after.axis_cutoff, after.cutoff
     # cells flatter than half the critical slope: are they at peaks and in valleys?
     low = comp1 < 0.5 * crit
     lo_q, hi_q = np.quantile(z1, [0.25, 0.75])
@@ -129,8 +131,10 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
 
 
 def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
-    from chuteflow.analysis.bumps import bump_velocity
+    from chuteflow.analysis.bumps import bump_velocity, spacetime_diagram
+    from chuteflow.analysis.flow import flow_means
     from chuteflow.analysis.roughness import roughness, roughness_growth
+    from chuteflow.kernels.fixedpoint import INV_SCALE
 
     early, every = 120, 1
     settle = 400 if fast else 1200
@@ -146,12 +150,17 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
         ts.append(m.state.step)
     m.step(settle)
     r_mid = roughness(m.state.depth())
-    st, diag, flux, moved = [], {}, 0.0, 0.0
+    depths, fluxes, diag, flux, moved = [], [], {}, 0.0, 0.0
+    steps = np.arange(m.state.step + 1, m.state.step + window + 1)  # the window's steps of the run
     for _ in range(window):
         m.step(1, diagnostics=diag)
-        st.append(m.state.depth().mean(axis=1))
+        depths.append(m.state.depth())
+        fluxes.append(diag["moved"] * diag["hop_y"] * INV_SCALE)
         flux += float((diag["moved"] * diag["hop_y"]).sum())
         moved += float(diag["moved"].sum())
+    # the mean flux and the space-time diagram as ``analyze --what flow,bumps`` computes them
+    mean_flux = flow_means(np.array(depths), flux_y=np.array(fluxes)).mean_flux
+    st = spacetime_diagram(np.array(depths))
     d_end = m.state.depth()
     r_end = roughness(d_end)
     # growth phase: from the start until the roughness first reaches half its early maximum
@@ -162,12 +171,11 @@ def _fig3_run(name: str, *, fast: bool, overrides) -> dict:
         growth = roughness_growth(rs, ts, stop=stop, floor=1e-9).rate
     except ValueError:
         growth = 0.0
-    st = np.array(st)
     bv = bump_velocity(st, dt=1.0)
     return {"cfg": cfg, "g0": cfg.rules.g0, "growth": growth, "r_early": rs[-1], "r_mid": r_mid, "r_end": r_end,
             "rel_rough": r_end / max(depth0, 1e-12), "bump_velocity": bv.velocity, "bump_dir": bv.direction,
-            "grain_speed": flux / moved if moved else 0.0, "flux": flux / window / d_end.size / 2**24,
-            "depth": d_end, "spacetime": st}
+            "grain_speed": flux / moved if moved else 0.0, "flux": mean_flux,
+            "depth": d_end, "spacetime": st, "spacetime_steps": steps}
 
 
 _SEEDS3 = (0, 1, 2)
@@ -251,7 +259,7 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
         images["Fig. 3: depth at the end of the runs (seed 0)"] = save_figure(fig, out / "fig3.png", dpi=80)
         fig, axs = _figure(3, size=(5.2, 3.8))
         for ax, k in zip(axs, "abc"):
-            spacetime(ax, r[k]["spacetime"], anomaly=True,
+            spacetime(ax, r[k]["spacetime"], anomaly=True, times=r[k]["spacetime_steps"],
                       title=f"g0 = {r[k]['g0']:g}: v = {st[k]['bump_velocity'][0]:+.3f} cells/step")
         images["Fig. 3: space-time diagrams of the x-averaged depth (seed 0)"] = \
             save_figure(fig, out / "fig3_spacetime.png", dpi=80)
@@ -268,39 +276,11 @@ def run_fig3(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
 # ----------------------------------------------------------------------------- Fig. 4
 
 _FAST4 = ["grid.nx=100", "grid.ny=100", "obstacle.length=20", "obstacle.width=15"]
-#: the regimes of the Fig. 4 classifier, in the order of the regime diagram
-REGIMES4 = ("stalled", "subsonic", "detached", "attached", "no_shock")
+#: the regimes of the Fig. 4 classifier (:func:`chuteflow.analysis.shock_position`), in diagram order
+REGIMES4 = REGIMES
 
 
-def _h0(cfg) -> float:
-    return float(cfg.boundary.inflow_depth) if cfg.boundary.top.value == "inflow_depth" else float(cfg.initial.depth)
-
-
-#: steps over which the classifier judges whether the incoming flow moves: a flow of thin
-#: travelling waves moves only a fraction of the cells at any one step (issue 11: the one-step
-#: judgement called such flows "stalled")
-MOVING_WINDOW = 100
-#: the incoming flow "moves" when its mean streamwise flux exceeds this fraction of alpha/beta
-#: (the stall protocol's threshold, chuteflow.inclination)
-FLOW_THRESHOLD = 0.05
-
-
-def _upstream_flux(flux, depth, solid, h0: float, tip: int, alpha: float, beta: float, rise: float = 0.05):
-    """The mean streamwise mass flux ``flux`` (per cell and step, over the last ``MOVING_WINDOW``
-    steps) over the undisturbed open cells (depth <= (1 + rise) h0) of the upstream half (rows
-    0 .. tip/2), in units of ``alpha/beta`` (the flux of a layer at the angle of repose moving one
-    cell per step; the stall protocol calls a layer flowing above 0.05 of it). A flux, not a
-    count of moving cells: intermittent waves and a fast flow that hops over dry rows both carry
-    material though few cells move at one step. None: not recorded."""
-    if flux is None:
-        return None
-    rows = slice(0, max(tip // 2, 1))
-    open_ = ~np.asarray(solid)[rows]
-    und = open_ & (depth[rows] <= (1.0 + rise) * h0)
-    sel = und if und.sum() >= 10 else open_
-    if not sel.any():
-        return None
-    return float(np.asarray(flux)[rows][sel].mean() / (alpha / beta))
+_h0 = inflow_depth
 
 
 def _step_watching(m, n: int, window: int = MOVING_WINDOW) -> np.ndarray:
@@ -318,70 +298,14 @@ def _step_watching(m, n: int, window: int = MOVING_WINDOW) -> np.ndarray:
     return flux / max(w, 1)
 
 
-def _waves(d: np.ndarray, hyst: float) -> int:
-    """Number of local maxima of the profile ``d`` (upstream -> downstream) followed by a drop of
-    at least ``hyst``: the waves between the shock and the wedge (the final rise to the apex is
-    not a wave)."""
-    n, rising, top, low = 0, True, -np.inf, np.inf
-    for v in d:
-        if rising:
-            top = max(top, v)
-            if v <= top - hyst:
-                n, rising, low = n + 1, False, v
-        else:
-            low = min(low, v)
-            if v >= low + hyst:
-                rising, top = True, v
-    return n
-
-
-def _front(depth, solid, h0: float, *, moving: float | None = None, rise: float = 0.05, inlet_margin: int = 2,
-           attached_max: float = 2.0, min_moving: float = FLOW_THRESHOLD) -> dict:
-    """The Fig. 4 regime classifier (documented in docs/reproduction.md, "Fig. 4").
-
-    On the column through the obstacle tip (``chuteflow.analysis.centreline_profile``) the
-    *disturbed zone* is the contiguous run of rows, ending at the tip, deeper than
-    ``(1 + rise) * h0``; its upstream edge is the shock (the paper: "the location where the bed
-    depth increases abruptly"), ``standoff = tip_y - front``. Regimes, in this order:
-
-    * ``stalled``: the incoming flow does not move: its mean streamwise flux over the last
-      ``MOVING_WINDOW`` steps (``moving``, in units of alpha/beta, :func:`_upstream_flux`) is
-      below ``min_moving`` (needs ``moving``);
-    * ``no_shock``: flowing, and no zone deeper than ``(1 + rise) * h0`` touches the tip (standoff
-      0): the flow reaches the tip undisturbed, or drawn down (shallower than h0, as under
-      ``rules.solid_neighbour = surface`` with ``solid_landing = deflect``, where the obstacle face
-      drains the flow; ``apex_depth`` tells the two apart);
-    * ``subsonic``: the disturbed zone reaches within ``inlet_margin`` rows of the inlet: the
-      obstacle's influence reaches the inflow, no shock stands between;
-    * ``attached``: a disturbed zone of at most ``attached_max`` rows at the tip;
-    * ``detached``: a standing front further upstream.
-    """
-    from chuteflow.analysis.shocks import centreline_profile
-
-    prof = centreline_profile(depth, solid)
-    tip = int(prof.tip_y)
-    d = prof.depth[:tip]
-    dist = d > (1.0 + rise) * h0
-    k = tip
-    while k > 0 and dist[k - 1]:
-        k -= 1
-    standoff = float(tip - k)
-    if moving is not None and moving < min_moving:
-        regime = "stalled"
-    elif k >= tip:
-        regime = "no_shock"
-    elif k < inlet_margin:
-        regime = "subsonic"
-    elif standoff <= attached_max:
-        regime = "attached"
-    else:
-        regime = "detached"
-    jump = float(d[min(k + 3, tip - 1)] - h0) if k < tip else 0.0
-    grad = float((d[tip - 1] - d[k]) / max(tip - 1 - k, 1)) if k < tip else 0.0
-    waves = _waves(d[k:], 0.05 * h0) if k < tip else 0
-    return {"regime": regime, "front_y": k, "tip_y": tip, "standoff": standoff, "jump3": jump,
-            "deposit_gradient": grad, "apex_depth": float(d[tip - 1]), "waves": waves,
-            "upstream_flux": None if moving is None else round(moving, 3)}
+def _front(depth, solid, config, flux=None) -> dict:
+    """The Fig. 4 regime classifier: :func:`chuteflow.analysis.shock_position` with the run's
+    inflow depth and, when ``flux`` (the mean streamwise flux over the last MOVING_WINDOW steps) is
+    given, the incoming flow's flux (documented in docs/reproduction.md, "Fig. 4")."""
+    out = shock_of_config(depth, solid, config, flux).to_dict()
+    if out["upstream_flux"] is not None:
+        out["upstream_flux"] = round(out["upstream_flux"], 3)
+    return out
 
 
 def _wake(depth, solid, h0: float) -> float:
@@ -400,14 +324,9 @@ def _wake(depth, solid, h0: float) -> float:
 
 def _classify_model(m, flux, *, prev=None) -> dict:
     """Classify a model; ``flux``: its streamwise flux over the last steps (:func:`_step_watching`)."""
-    h0 = _h0(m.config)
     d, sol = m.state.depth(), m.state.solid
-    from chuteflow.analysis.shocks import centreline_profile
-
-    tip = int(centreline_profile(d, sol).tip_y)
-    r = m.config.rules
-    out = _front(d, sol, h0, moving=_upstream_flux(flux, d, sol, h0, tip, r.alpha, r.beta))
-    out["wake_over_h0"] = _wake(d, sol, h0)
+    out = _front(d, sol, m.config, flux)
+    out["wake_over_h0"] = _wake(d, sol, _h0(m.config))
     if prev is not None:
         step0, front0 = prev
         out["front_speed"] = (out["front_y"] - front0) / max(m.state.step - step0, 1)
@@ -425,21 +344,16 @@ def _fig4_run(name: str, phi: float, *, fast: bool, overrides, steps: int | None
     return m, _classify_model(m, _step_watching(m, n - n0), prev=(n0, first["front_y"]))
 
 
-# measures of the phi sweep (chuteflow.sweeps): the same classifier on each finished point
+# measures of the phi sweep (chuteflow.sweeps): the built-in ``regime`` and ``standoff`` measures
+# are the classifier above (chuteflow.analysis.shock_position) on each finished point
 
 
 def _point_front(run) -> dict:
-    h0 = _h0(run.config)
-    d, sol = run.depth, run.solid
-    from chuteflow.analysis.shocks import centreline_profile
-
-    tip = int(centreline_profile(d, sol).tip_y)
     flux = run.mean_flux(_MOVING_RECORD) if run.record is not None and run.record.flux else None
-    r = run.config.rules
-    return _front(d, sol, h0, moving=_upstream_flux(flux, d, sol, h0, tip, r.alpha, r.beta))
+    return _front(run.depth, run.solid, run.config, flux)
 
 
-_MOVING_RECORD = Record(last=MOVING_WINDOW, every=1, depth=False, flux=True)
+_MOVING_RECORD = MOVING_RECORD
 
 
 def _sweep_regime(run) -> str:
@@ -453,18 +367,14 @@ def _sweep_standoff(run) -> float:
 def _sweep_front_speed(run) -> float:
     """rows/step the front moved over the last 20% of the run (negative: upstream)."""
     steps, series = run.series(run.record)
-    h0 = _h0(run.config)
-    k = [_front(series[i], run.solid, h0)["front_y"] for i in (0, -1)]
+    k = [_front(series[i], run.solid, run.config)["front_y"] for i in (0, -1)]
     return float((k[1] - k[0]) / max(int(steps[-1] - steps[0]), 1))
 
 
 def _sweep_measures():
-    from chuteflow.sweeps.measures import Measure, Record
+    from chuteflow.sweeps.measures import Measure, Record, get_measure
 
-    return [Measure("fig4_regime", _sweep_regime, kind="str", categories=REGIMES4, record=_MOVING_RECORD,
-                    description="Fig. 4 regime at the wedge (reproduction.fig2_4._front)"),
-            Measure("fig4_standoff", _sweep_standoff, units="cells",
-                    description="centreline distance from the front of the disturbed zone to the tip"),
+    return [get_measure("regime"), get_measure("standoff"),
             Measure("fig4_front_speed", _sweep_front_speed, units="rows/step", record=Record(last=0.2),
                     description="speed of the front over the last 20% of the run (- = upstream)")]
 
@@ -489,7 +399,7 @@ def _phi_sweep(phis, *, fast: bool, overrides, workers: int = 2):
         if str(pt["status"].values) != "done":
             rows.append((p, "failed", float("nan"), float("nan")))
             continue
-        rows.append((p, str(pt["fig4_regime"].values), float(pt["fig4_standoff"].values),
+        rows.append((p, str(pt["regime"].values), float(pt["standoff"].values),
                      float(pt["fig4_front_speed"].values)))
     return rows, how
 
@@ -525,10 +435,8 @@ def _fig4_images(out_dir: Path, m, mp, phi0, sweep_rows) -> dict:
     images["Fig. 4: 3D view of the depth past the wedge and the pyramid (like the paper's Fig. 4b)"] = \
         save_figure(fig, out / "fig4_surface.png", dpi=80)
     fig = regime_diagram([r[0] for r in sweep_rows], [r[1] for r in sweep_rows], order=REGIMES4, xlabel="phi",
-                         title="Fig. 4 regimes vs phi (dashed: the paper's 1.08, 1.13)")
-    ax = fig.axes[0]
-    ax.axvline(1.08, color="g", ls="--")
-    ax.axvline(1.13, color="r", ls="--")
+                         title="Fig. 4 regimes vs phi (the paper: detached above 1.08, attached above 1.13)",
+                         figsize=(6.5, 3.3), marks=[(1.08, "paper's 1.08", "g"), (1.13, "paper's 1.13", "r")])
     images["Fig. 4: regime diagram of the phi sweep"] = save_figure(fig, out / "fig4_regimes.png", dpi=80)
     return images
 

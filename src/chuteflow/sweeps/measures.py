@@ -38,6 +38,7 @@ from typing import Any, Callable, Iterable, Mapping
 
 import numpy as np
 
+from chuteflow.analysis.shocks import MOVING_WINDOW, REGIMES
 from chuteflow.errors import ConfigError
 
 KINDS = ("float", "int", "bool", "str")
@@ -195,8 +196,8 @@ class PointRun:
 
     def mean_flux(self, record: Record) -> np.ndarray:
         """Streamwise mass flux per cell and step over the snapshot steps of ``record``
-        (``flux=True``), h.u. cells / step."""
-        steps = [s for s in record.steps(self.config.run.steps) if s in self.snapshots]
+        (``flux=True``), h.u. cells / step; step 0 has no step before it and no flux."""
+        steps = [s for s in record.steps(self.config.run.steps) if s in self.snapshots and s > 0]
         fields = [self.snapshots[s].flux for s in steps]
         if not fields or any(f is None for f in fields):
             raise RuntimeError("the snapshots of this record hold no flux")
@@ -418,14 +419,11 @@ def volume(run: PointRun) -> float:
 
 
 def _plane_rms(z: np.ndarray, solid: np.ndarray) -> float:
-    fl = ~solid
-    if not fl.any():
-        return math.nan
-    yy, xx = np.nonzero(fl)
-    a = np.column_stack([np.ones(yy.size), xx, yy]).astype(float)
-    coef, *_ = np.linalg.lstsq(a, z[fl], rcond=None)
-    r = z[fl] - a @ coef
-    return float(np.sqrt(np.mean(r * r)))
+    """:func:`chuteflow.analysis.roughness` about the least-squares plane (what ``analyze`` and
+    the Fig. 3 case measure); NaN without an open cell."""
+    from chuteflow.analysis.roughness import roughness as rms
+
+    return rms(z, solid=solid) if (~solid).any() else math.nan
 
 
 @register_measure("roughness", kind="float", units="h.u.")
@@ -464,7 +462,9 @@ def _growth(run: PointRun, record: Record) -> float:
     r = np.array([_plane_rms(d, run.solid) for d in series])
     if len(r) < 2 or not np.all(np.isfinite(r)) or r[0] <= 0 or r[-1] <= 0:
         return math.nan
-    return float(np.log(r[-1] / r[0]) / (steps[-1] - steps[0]))
+    from chuteflow.analysis.roughness import roughness_growth as fit
+
+    return fit(r, steps).rate  # the log-linear fit of analyze; through two records, log(R1/R0)/steps
 
 
 @register_measure("roughness_growth", kind="float", units="1/step", record=Record(last=0.5, every=None))
@@ -476,38 +476,76 @@ def roughness_growth(run: PointRun) -> float:
 # ---------------------------------------------------------------------------------------------
 # built-ins from chuteflow.analysis
 
-REGIMES = ("subsonic", "detached", "attached")
 SURFACE_REGIMES = ("stalled", "smooth", "bumps", "upstream")
+#: the incoming flow's flux over the last MOVING_WINDOW steps, every step: what ``regime`` needs to
+#: tell a stalled flow from a standing shock
+MOVING_RECORD = Record(last=MOVING_WINDOW, every=1, depth=False, flux=True)
 
 
-@register_measure("regime", kind="str", requires=("flow_regime",), categories=REGIMES)
+def inflow_depth(config) -> float:
+    """The depth ``h0`` of the incoming flow: the inlet's depth, else the initial layer's."""
+    if config.boundary.top.value == "inflow_depth":
+        return float(config.boundary.inflow_depth)
+    return float(config.initial.depth)
+
+
+def shock_of_config(depth, solid, config, flux=None, **options):
+    """:func:`chuteflow.analysis.shocks.shock_of_run` with the inflow depth and alpha/beta of
+    ``config`` (the reproduction of Fig. 4 calls this too)."""
+    from chuteflow.analysis.shocks import shock_of_run
+
+    r = config.rules
+    return shock_of_run(depth, solid, upstream_depth=inflow_depth(config), flow_scale=r.alpha / r.beta, flux=flux,
+                        **options)
+
+
+def _shock(run: PointRun, **options):
+    flux = run.mean_flux(run.record) if run.record is not None and run.record.flux else None
+    return shock_of_config(run.depth, run.solid, run.config, flux, **options)
+
+
+@register_measure("regime", kind="str", requires=("shock_of_run",), categories=REGIMES, record=MOVING_RECORD)
 def regime(run: PointRun, **options) -> str:
-    """flow regime at the obstacle on the centreline: subsonic, detached or attached (Fig. 4)"""
-    return _analysis("flow_regime")(run.depth, run.solid, **options)
+    """flow regime at the obstacle on the centreline: stalled, subsonic, detached, attached or no_shock (Fig. 4)"""
+    return _shock(run, **options).regime
 
 
-@register_measure("standoff", kind="float", units="cells", requires=("standoff",))
+@register_measure("standoff", kind="float", units="cells", requires=("shock_of_run",))
 def standoff(run: PointRun, **options) -> float:
-    """distance from the bow shock to the obstacle tip on the centreline (NaN: no shock)"""
-    return _analysis("standoff")(run.depth, run.solid, **options)
+    """length of the disturbed zone from the bow shock to the obstacle tip on the centreline (0: none)"""
+    return _shock(run, **options).standoff
 
 
-@register_measure("shock_y", kind="float", units="cells", requires=("shock_position",))
+@register_measure("shock_y", kind="float", units="cells", requires=("shock_of_run",))
 def shock_y(run: PointRun, **options) -> float:
-    """streamwise position of the bow shock on the centreline (NaN: no shock)"""
-    return _analysis("shock_position")(run.depth, run.solid, **options).shock_y
+    """streamwise position of the bow shock on the centreline (NaN: no disturbed zone at the tip)"""
+    return _shock(run, **options).shock_y
 
 
 @register_measure("stripe_wavelength", kind="float", units="cells", requires=("stripe_wavelength",))
 def stripe_wavelength(run: PointRun, **options) -> float:
-    """dominant cross-stream wavelength of the depth (streamwise stripes, Fig. 5)"""
-    return _analysis("stripe_wavelength")(run.depth, solid=run.solid, **options)
+    """dominant cross-stream wavelength of the depth (streamwise stripes, Fig. 5), over the developed rows (NaN: no pattern)"""
+    return _stripes(run, options, "wavelength")
+
+
+def _stripes(run: PointRun, options, what: str) -> float:
+    """The stripe measure of ``analyze`` (:func:`chuteflow.analysis.measure_stripes` over the rows
+    it and the Fig. 5 case read, :func:`developed_rows`); NaN where ``analyze`` says "not
+    applicable": an obstacle, or fewer than MIN_STRIPES wavelengths across."""
+    from chuteflow.analysis.stripes import MIN_STRIPES, developed_rows
+
+    if run.solid.any():
+        return math.nan
+    periodic = run.config.boundary.top.value == "periodic"
+    st = _analysis("measure_stripes")(run.depth, solid=run.solid,
+                                      **{"rows": developed_rows(run.depth.shape[0], periodic=periodic), **options})
+    return getattr(st, what) if st.n_stripes >= MIN_STRIPES else math.nan
 
 
 @register_measure("stripe_amplitude", kind="float", units="h.u.", requires=("stripe_amplitude",))
 def stripe_amplitude(run: PointRun, **options) -> float:
     """amplitude of the dominant cross-stream mode of the depth"""
-    return _analysis("stripe_amplitude")(run.depth, solid=run.solid, **options)
+    return _stripes(run, options, "amplitude")
 
 
 def _bump(run: PointRun, record: Record, **options):
