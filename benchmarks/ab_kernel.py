@@ -3,6 +3,7 @@
     python benchmarks/ab_kernel.py --rev HEAD~1                      # 1024x1024, visc_noise, 1 thread
     python benchmarks/ab_kernel.py --rev 18b0210 --size 4096 --threads 2 --reps 3
     python benchmarks/ab_kernel.py --rev 779cc67 --scenario fig6 --warmup 1500   # a preset, flow developed
+    python benchmarks/ab_kernel.py --rev HEAD~1 --set rules.update=sequential    # any config key
 
 On a shared machine absolute rates drift by tens of percent from minute to minute; timing the
 two kernels alternately in one process, on identical states, and taking the best of several
@@ -55,8 +56,13 @@ def main(argv=None) -> int:
     ap.add_argument("--warmup", type=int, default=2, help="steps each kernel runs before the timings")
     ap.add_argument("--steps", type=int, default=10)
     ap.add_argument("--reps", type=int, default=8)
+    ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                    help="a config override on top of --rules or --scenario (repeatable)")
     a = ap.parse_args(argv)
-    cfg = resolve_config(load_config(a.scenario)) if a.scenario else config(a.size, a.rules)
+    if a.scenario:
+        cfg = resolve_config(load_config(a.scenario, overrides=a.set))
+    else:
+        cfg = config(a.size, a.rules, extra=tuple(a.set))
     numba.set_num_threads(a.threads)
     with tempfile.TemporaryDirectory() as tmp:
         other = load_revision(a.rev, Path(tmp))
@@ -78,6 +84,7 @@ def main(argv=None) -> int:
     cells = ny * nx * a.steps
     same = np.array_equal(ra[1].height, rb[1].height) and np.array_equal(ra[1].vx, rb[1].vx)
     what = f"{a.scenario} (ny x nx = {ny}x{nx})" if a.scenario else f"{a.size}x{a.size} {a.rules}"
+    what += "".join(f" {kv}" for kv in a.set)
     print(f"{what}, {a.threads} thread(s), after {a.warmup} steps, best of {a.reps} x {a.steps} steps")
     print(f"  {na}: {cells / ra[4][0] / 1e6:.1f} M cell-updates/s")
     print(f"  {nb}: {cells / rb[4][0] / 1e6:.1f} M cell-updates/s")

@@ -52,12 +52,12 @@ from chuteflow.kernels.intrinsics import _ENTRY_OPTS, _OPTS, _atomic_add, _fetch
 from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_GENERIC, I_INFLOW_HELD, I_INFLOW_Q,
     I_LEFT, I_MEMORY_RAW, I_NO_SLIP_RULE, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_SEQUENTIAL,
-    I_SOLID_NEIGHBOUR, I_STALL_RESET, I_TOP, NO_SLIP_ZERO, SOLID_SEEN_CONTINUE, SOLID_SEEN_OWN,
+    I_SOLID_NEIGHBOUR, I_STALL_RESET, I_STOP_TOTAL, I_TOP, NO_SLIP_ZERO, SOLID_SEEN_CONTINUE, SOLID_SEEN_OWN,
     check_kernel_arrays,
 )
 from chuteflow.kernels.physics import (
-    _EIGHT, _ONE, _U2, _cell, _friction, _hop, _inflow_ghost, _land, _map, _mix, _noise_signed, _step_key,
-    _transfer,
+    _EIGHT, _ONE, _U2, _cell, _friction, _hop, _inflow_ghost, _land, _map, _mix, _noise_pair, _noise_signed,
+    _step_key, _total_hop, _transfer,
 )
 
 #: cells per strip of a row in the vector loops (a strip's buffers stay in L1)
@@ -682,18 +682,100 @@ def _run_serial(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, L, bands, solid
     return inflow, out
 
 
+@njit(**_OPTS)
+def _coin_choose(dm, dp, key, c):
+    """:func:`_choose` without a branch but on a tie: the drop toward the lower side (``dp``
+    toward +1, ``-dm`` toward -1), 0 when neither is positive; on a tie the coin
+    ``_mix(key ^ c)``, which is ``rand_u64(seed, step, idx, stream)`` for ``key =
+    _step_key(seed, step)`` and ``c = idx * 8 + stream``. (Branches on the data here and in
+    the transfer were mispredicted on most cells: selects instead.)"""
+    r = dp if dp > dm else -dm
+    r = r if (dm > 0) | (dp > 0) else 0
+    if (dm == dp) & (dp > 0):
+        r = dp if (_mix(key ^ c) & _ONE) else -dm
+    return r
+
+
+@njit(**_OPTS)
+def _open_cell(j, i, Z, B, vx, vy, key, alpha, beta, keep, delta, body, mirror, negate, rounding,
+               stall_reset, stop_total, memory_raw, seed, step):
+    """The full rule (:func:`_cell`) of a cell with four open neighbours inside the grid (no
+    edge, wall or solid rule applies), the parameters unpacked once by the caller: the same
+    arithmetic in the same order, so the same results bit for bit. ``mirror``: the rough-bottom
+    rule ``mirror`` (drops toward the neighbours); ``negate``: the rule ``reverse``."""
+    zc = Z[j, i]
+    zl, zr, zu, zd = Z[j, i - 1], Z[j, i + 1], Z[j - 1, i], Z[j + 1, i]
+    c = np.uint64(j * Z.shape[1] + i) * _EIGHT
+    if mirror:
+        sx = _coin_choose(zl - zc, zr - zc, key, c)
+    else:
+        sx = _coin_choose(zc - zl, zc - zr, key, c)
+        sx = -sx if negate else sx
+    sy = _coin_choose(zc - zu, zc - zd, key, c + _ONE)
+    gx = sx * INV_SCALE
+    gy = sy * INV_SCALE + body
+    if delta > 0.0:
+        ux, uy = _noise_pair(_mix(key ^ (c + _U2)))
+        gx = gx + delta * (2.0 * ux - 1.0)
+        gy = gy + delta * (2.0 * uy - 1.0)
+    wx = gx + keep * vx[j, i]
+    wy = gy + keep * vy[j, i]
+    mat = zc - B[j, i]
+    # _transfer without branches (as _move): amt > 0 implies mat > 0
+    kx = _hop(beta * wx, rounding)
+    ky = _hop(beta * wy, rounding)
+    a = alpha * (abs(wx) + abs(wy)) * SCALE
+    amount = mat if a >= mat else int(a)
+    move = ((kx != 0) | (ky != 0)) & (amount > 0)
+    amount = amount if move else 0
+    kx = kx if move else 0
+    ky = ky if move else 0
+    if stop_total and amount == 0 and _hop(beta * wx, rounding) == 0 and _hop(beta * wy, rounding) == 0:
+        amount, kx, ky = _total_hop(wx, wy, mat, alpha, beta, rounding, seed, step, j * Z.shape[1] + i)
+    if memory_raw:
+        wx = gx
+        wy = gy
+    if stall_reset:
+        wx = wx if amount != 0 else 0.0
+        wy = wy if amount != 0 else 0.0
+    vx[j, i] = wx
+    vy[j, i] = wy
+    return amount, kx, ky
+
+
 @njit(**_ENTRY_OPTS)
 def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, want, dq, dkx, dky):
     """``rules.update = sequential``: each step the inlet ghost row, then every cell in scan
     order by the full rule (:func:`_cell`), reading the heights as the cells before it left them;
-    each transfer is applied at once. One thread: the order is the rule."""
+    each transfer is applied at once. One thread: the order is the rule.
+
+    A cell away from the edges with no solid cell among itself and its four neighbours takes
+    :func:`_open_cell` (the same rule with the parameters unpacked once per call, the step's
+    coin key hashed once per step), and a hop that lands on an open cell inside the grid is
+    added directly; everything else takes :func:`_cell` and :func:`_land`."""
     ny, nx = Z.shape
     zf = Z.reshape(-1)
     left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
+    alpha, beta, keep, delta, body = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_DELTA], fp[F_BODY]
+    rough, rough_rule = ip[I_ROUGH] != 0, ip[I_ROUGH_RULE]
+    mirror, negate = rough and rough_rule == 0, rough and rough_rule != 0
+    rounding, stall_reset = ip[I_ROUNDING], ip[I_STALL_RESET] != 0
+    stop_total, memory_raw = ip[I_STOP_TOTAL] != 0, ip[I_MEMORY_RAW] != 0
+    seed = ip[I_SEED]
+    # per row: 1 when rows j-1..j+1 hold no solid cell (every inner cell of row j is open)
+    clear = np.zeros(ny, dtype=np.uint8)
+    for j in range(1, ny - 1):
+        c = 1
+        for jj in range(j - 1, j + 2):
+            for i in range(nx):
+                if solid[jj, i]:
+                    c = 0
+        clear[j] = c
     inflow = 0
     out = 0
     for s in range(nsteps):
         step = step0 + s
+        key = _step_key(seed, step)
         last = want and s == nsteps - 1
         # a column of the ghost row reads and feeds only its own column: emitting all of them
         # and then applying them is the same as applying each at once
@@ -706,14 +788,27 @@ def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, w
                     out += qin[i]
                 qin[i] = 0
         for j in range(ny):
+            inner = 0 < j < ny - 1
+            row_clear = clear[j] != 0
             for i in range(nx):
-                a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
+                if inner and 0 < i < nx - 1 and (row_clear or not (
+                        solid[j, i] or solid[j, i - 1] or solid[j, i + 1] or solid[j - 1, i] or solid[j + 1, i])):
+                    a, kx, ky = _open_cell(j, i, Z, B, vx, vy, key, alpha, beta, keep, delta, body, mirror,
+                                           negate, rounding, stall_reset, stop_total, memory_raw, seed, step)
+                else:
+                    a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
                 if last:
                     dq[j, i] = a
                     dkx[j, i] = kx
                     dky[j, i] = ky
-                if a > 0:
-                    zf[j * nx + i] -= a
+                # no branch on whether the cell moves (it was mispredicted): a cell that stays
+                # has a zero hop and adds 0 to itself
+                zf[j * nx + i] -= a
+                ty = j + ky
+                tx = i + kx
+                if (np.uint64(ty) < np.uint64(ny)) & (np.uint64(tx) < np.uint64(nx)) and not solid[ty, tx]:
+                    zf[ty * nx + tx] += a  # what _land returns for a hop onto an open cell in the grid
+                elif a > 0:
                     t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step)
                     if t < 0:
                         out += a
