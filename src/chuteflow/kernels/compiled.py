@@ -696,13 +696,15 @@ def _coin_choose(dm, dp, key, c):
     return r
 
 
-@njit(**_OPTS)
-def _open_cell(j, i, Z, B, vx, vy, key, alpha, beta, keep, delta, body, mirror, negate, rounding,
-               stall_reset, stop_total, memory_raw, seed, step):
+@njit(inline="always", **_OPTS)  # LLVM left it a call, its arrays passed as 40-odd arguments
+def _open_cell(j, i, Z, B, vx, vy, key, dnx, dny, kvx, kvy, alpha, beta, body, noise, mirror, negate,
+               rounding, stall_reset, stop_total, memory_raw, seed, step):
     """The full rule (:func:`_cell`) of a cell with four open neighbours inside the grid (no
     edge, wall or solid rule applies), the parameters unpacked once by the caller: the same
     arithmetic in the same order, so the same results bit for bit. ``mirror``: the rough-bottom
-    rule ``mirror`` (drops toward the neighbours); ``negate``: the rule ``reverse``."""
+    rule ``mirror`` (drops toward the neighbours); ``negate``: the rule ``reverse``. The terms
+    that do not depend on the heights come from :func:`_open_row_terms`: the noise ``dnx, dny``
+    (``delta (2u - 1)``, added when ``noise``) and ``kvx, kvy = keep * v``."""
     zc = Z[j, i]
     zl, zr, zu, zd = Z[j, i - 1], Z[j, i + 1], Z[j - 1, i], Z[j + 1, i]
     c = np.uint64(j * Z.shape[1] + i) * _EIGHT
@@ -714,12 +716,11 @@ def _open_cell(j, i, Z, B, vx, vy, key, alpha, beta, keep, delta, body, mirror, 
     sy = _coin_choose(zc - zu, zc - zd, key, c + _ONE)
     gx = sx * INV_SCALE
     gy = sy * INV_SCALE + body
-    if delta > 0.0:
-        ux, uy = _noise_pair(_mix(key ^ (c + _U2)))
-        gx = gx + delta * (2.0 * ux - 1.0)
-        gy = gy + delta * (2.0 * uy - 1.0)
-    wx = gx + keep * vx[j, i]
-    wy = gy + keep * vy[j, i]
+    if noise:
+        gx = gx + dnx
+        gy = gy + dny
+    wx = gx + kvx
+    wy = gy + kvy
     mat = zc - B[j, i]
     # _transfer without branches (as _move): amt > 0 implies mat > 0
     kx = _hop(beta * wx, rounding)
@@ -743,16 +744,33 @@ def _open_cell(j, i, Z, B, vx, vy, key, alpha, beta, keep, delta, body, mirror, 
     return amount, kx, ky
 
 
-@njit(**_ENTRY_OPTS)
-def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, want, dq, dkx, dky):
-    """``rules.update = sequential``: each step the inlet ghost row, then every cell in scan
-    order by the full rule (:func:`_cell`), reading the heights as the cells before it left them;
-    each transfer is applied at once. One thread: the order is the rule.
+@njit(**_OPTS)
+def _open_row_terms(j, vx, vy, key, delta, keep, noise, dnx, dny, kvx, kvy):
+    """The terms of Eq. (4) for the inner cells of row j that do not depend on the heights, in one
+    vectorised loop before the row's scan: the diffusion noise ``delta (2u - 1)`` (the same
+    values as :func:`_cell`'s, see :func:`_noise_signed`) and ``keep * v`` (a cell's memory is
+    written only by the cell itself, so reading it before the scan reads the same value)."""
+    nx = vx.shape[1]
+    base = j * nx
+    vxr, vyr = vx[j], vy[j]
+    for i in range(1, nx - 1):
+        u = np.uint64(i)
+        if noise:
+            nx_, ny_ = _noise_signed(_mix(key ^ (np.uint64(base + i) * _EIGHT + _U2)))
+            dnx[u] = delta * nx_
+            dny[u] = delta * ny_
+        kvx[u] = keep * vxr[u]
+        kvy[u] = keep * vyr[u]
 
-    A cell away from the edges with no solid cell among itself and its four neighbours takes
-    :func:`_open_cell` (the same rule with the parameters unpacked once per call, the step's
-    coin key hashed once per step), and a hop that lands on an open cell inside the grid is
-    added directly; everything else takes :func:`_cell` and :func:`_land`."""
+
+@njit(**_OPTS)
+def _scan_row(j, Z, B, solid, vx, vy, step, key, fp, ip, row_clear, last, dq, dkx, dky, dnx, dny, kvx, kvy):
+    """Row j of a sequential step, cell by cell in order, each transfer applied at once; returns
+    what left the grid. A cell away from the edges with no solid cell among itself and its four
+    neighbours (all of them when ``row_clear``) takes :func:`_open_cell`, a hop onto an open cell
+    inside the grid is added directly; everything else takes :func:`_cell` and :func:`_land`.
+    (A function of its own without NRT: inlined into the entry point, the open-cell rule would
+    reference-count its arrays on every cell.)"""
     ny, nx = Z.shape
     zf = Z.reshape(-1)
     left, right, top, bottom = ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM]
@@ -762,6 +780,46 @@ def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, w
     rounding, stall_reset = ip[I_ROUNDING], ip[I_STALL_RESET] != 0
     stop_total, memory_raw = ip[I_STOP_TOTAL] != 0, ip[I_MEMORY_RAW] != 0
     seed = ip[I_SEED]
+    noise = delta > 0.0
+    inner = 0 < j < ny - 1
+    if inner:
+        _open_row_terms(j, vx, vy, key, delta, keep, noise, dnx, dny, kvx, kvy)
+    out = 0
+    for i in range(nx):
+        if inner and 0 < i < nx - 1 and (row_clear or not (
+                solid[j, i] or solid[j, i - 1] or solid[j, i + 1] or solid[j - 1, i] or solid[j + 1, i])):
+            a, kx, ky = _open_cell(j, i, Z, B, vx, vy, key, dnx[i], dny[i], kvx[i], kvy[i], alpha, beta,
+                                   body, noise, mirror, negate, rounding, stall_reset, stop_total,
+                                   memory_raw, seed, step)
+        else:
+            a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
+        if last:
+            dq[j, i] = a
+            dkx[j, i] = kx
+            dky[j, i] = ky
+        # no branch on whether the cell moves (it was mispredicted): a cell that stays has a
+        # zero hop and adds 0 to itself
+        zf[j * nx + i] -= a
+        ty = j + ky
+        tx = i + kx
+        if (np.uint64(ty) < np.uint64(ny)) & (np.uint64(tx) < np.uint64(nx)) and not solid[ty, tx]:
+            zf[ty * nx + tx] += a  # what _land returns for a hop onto an open cell in the grid
+        elif a > 0:
+            t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step)
+            if t < 0:
+                out += a
+            else:
+                zf[t] += a
+    return out
+
+
+@njit(**_ENTRY_OPTS)
+def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, want, dq, dkx, dky):
+    """``rules.update = sequential``: each step the inlet ghost row, then every cell in scan
+    order by the full rule (:func:`_cell`), reading the heights as the cells before it left them;
+    each transfer is applied at once (:func:`_scan_row`). One thread: the order is the rule."""
+    ny, nx = Z.shape
+    zf = Z.reshape(-1)
     # per row: 1 when rows j-1..j+1 hold no solid cell (every inner cell of row j is open)
     clear = np.zeros(ny, dtype=np.uint8)
     for j in range(1, ny - 1):
@@ -771,11 +829,12 @@ def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, w
                 if solid[jj, i]:
                     c = 0
         clear[j] = c
+    dnx, dny, kvx, kvy = np.zeros(nx), np.zeros(nx), np.zeros(nx), np.zeros(nx)
     inflow = 0
     out = 0
     for s in range(nsteps):
         step = step0 + s
-        key = _step_key(seed, step)
+        key = _step_key(ip[I_SEED], step)
         last = want and s == nsteps - 1
         # a column of the ghost row reads and feeds only its own column: emitting all of them
         # and then applying them is the same as applying each at once
@@ -788,32 +847,8 @@ def _run_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, qin, tin, w
                     out += qin[i]
                 qin[i] = 0
         for j in range(ny):
-            inner = 0 < j < ny - 1
-            row_clear = clear[j] != 0
-            for i in range(nx):
-                if inner and 0 < i < nx - 1 and (row_clear or not (
-                        solid[j, i] or solid[j, i - 1] or solid[j, i + 1] or solid[j - 1, i] or solid[j + 1, i])):
-                    a, kx, ky = _open_cell(j, i, Z, B, vx, vy, key, alpha, beta, keep, delta, body, mirror,
-                                           negate, rounding, stall_reset, stop_total, memory_raw, seed, step)
-                else:
-                    a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
-                if last:
-                    dq[j, i] = a
-                    dkx[j, i] = kx
-                    dky[j, i] = ky
-                # no branch on whether the cell moves (it was mispredicted): a cell that stays
-                # has a zero hop and adds 0 to itself
-                zf[j * nx + i] -= a
-                ty = j + ky
-                tx = i + kx
-                if (np.uint64(ty) < np.uint64(ny)) & (np.uint64(tx) < np.uint64(nx)) and not solid[ty, tx]:
-                    zf[ty * nx + tx] += a  # what _land returns for a hop onto an open cell in the grid
-                elif a > 0:
-                    t = _land(j, i, ky, kx, solid, ny, nx, left, right, top, bottom, ip, step)
-                    if t < 0:
-                        out += a
-                    else:
-                        zf[t] += a
+            out += _scan_row(j, Z, B, solid, vx, vy, step, key, fp, ip, clear[j] != 0, last, dq, dkx, dky,
+                             dnx, dny, kvx, kvy)
     return inflow, out
 
 
