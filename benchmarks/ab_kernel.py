@@ -72,13 +72,14 @@ def main(argv=None) -> int:
             s = m.state
             fp, ip = m.params.packed()
             kernel.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory, 0, a.warmup, fp, ip)
-            runs[name] = (kernel, s, fp, ip, [float("inf")])
+            runs[name] = (kernel, s, fp, ip, [float("inf"), float("inf")])
         for rep in range(a.reps):
             for kernel, s, fp, ip, best in runs.values():
-                t = time.perf_counter()
+                t, c = time.perf_counter(), time.thread_time()
                 kernel.advance(s.height, s.base, s.solid, s.vx, s.vy, s.inflow_memory,
                                a.warmup + a.steps * rep, a.steps, fp, ip)
                 best[0] = min(best[0], time.perf_counter() - t)
+                best[1] = min(best[1], time.thread_time() - c)
     (na, ra), (nb, rb) = runs.items()
     ny, nx = ra[1].height.shape
     cells = ny * nx * a.steps
@@ -89,6 +90,8 @@ def main(argv=None) -> int:
     print(f"  {na}: {cells / ra[4][0] / 1e6:.1f} M cell-updates/s")
     print(f"  {nb}: {cells / rb[4][0] / 1e6:.1f} M cell-updates/s")
     print(f"  B / A = {ra[4][0] / rb[4][0]:.3f}; results {'identical' if same else 'DIFFERENT'}")
+    if a.threads == 1:  # CPU time of the calling thread: less disturbed by other jobs on the host
+        print(f"  B / A in thread CPU time = {ra[4][1] / rb[4][1]:.3f}")
     return 0 if same else 1
 
 
