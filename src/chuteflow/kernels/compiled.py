@@ -56,8 +56,8 @@ from chuteflow.kernels.params import (
     check_kernel_arrays,
 )
 from chuteflow.kernels.physics import (
-    _EIGHT, _ONE, _U2, _cell, _friction, _hop, _inflow_ghost, _land, _map, _mix, _noise_pair, _noise_signed,
-    _step_key, _total_hop, _transfer,
+    _EIGHT, _ONE, _U2, _cell, _friction, _hop, _inflow_ghost, _land, _map, _mix, _noise_signed, _step_key,
+    _total_hop, _transfer,
 )
 
 #: cells per strip of a row in the vector loops (a strip's buffers stay in L1)
