@@ -4,6 +4,10 @@ import numpy as np
 import pytest
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# run.backend = "cuda" runs on numba-cuda's CPU simulator (no GPU in CI). numba.cuda reads this
+# when it is first imported, which is after this line: nothing imports it before a cuda test.
+# benchmarks/bench_gpu.py sets it to 0 to run the same suite on a real GPU.
+os.environ.setdefault("NUMBA_ENABLE_CUDASIM", "1")
 
 from chuteflow.config import load_config  # noqa: E402
 from chuteflow.model import Model  # noqa: E402

@@ -291,4 +291,4 @@ def test_run_backend_values_are_the_registered_backends():
     assert [b.value for b in BackendName] == backend_names()
     assert Model(load_config(None, overrides=["grid.nx=3", "grid.ny=3", "run.backend=reference"])).backend.name == "reference"
     with pytest.raises(ConfigError, match="run.backend"):
-        load_config(None, overrides=["run.backend=cuda"])
+        load_config(None, overrides=["run.backend=opencl"])

@@ -216,16 +216,17 @@ class Model:
         # before the check that follows it.
         left, chunk = n, min(n, _FIRST_CHUNK)
         peak = _peak(s)
-        while left > 0:
-            c = min(chunk, left)
-            inflow0 = s.inflow
-            self.backend.advance(s, c, self.params, run=self.config.run,
-                                 diagnostics=diagnostics if c == left else None)
-            left -= c
-            new_peak = _check_range(s)
-            rate = max(new_peak - peak, s.inflow - inflow0, 0) / c
-            peak = new_peak
-            chunk = max(1, min(2 * c, int(HEIGHT_LIMIT / (8.0 * rate + 1.0))))
+        with self.backend.hold(s):  # a GPU backend keeps the state on the device meanwhile
+            while left > 0:
+                c = min(chunk, left)
+                inflow0 = s.inflow
+                self.backend.advance(s, c, self.params, run=self.config.run,
+                                     diagnostics=diagnostics if c == left else None)
+                left -= c
+                new_peak = _check_range(s, self.backend.peak(s))
+                rate = max(new_peak - peak, s.inflow - inflow0, 0) / c
+                peak = new_peak
+                chunk = max(1, min(2 * c, int(HEIGHT_LIMIT / (8.0 * rate + 1.0))))
 
     def __repr__(self) -> str:
         from chuteflow.io.summary import model_summary
@@ -242,9 +243,10 @@ def _peak(s: State) -> int:
     return max(abs(int(s.height.max())), abs(int(s.height.min())))
 
 
-def _check_range(s: State) -> int:
-    """The largest |height| (units); a clean error once it leaves the fixed-point range."""
-    peak = _peak(s)
+def _check_range(s: State, peak: int | None = None) -> int:
+    """The largest |height| (units; ``peak`` if given); a clean error once it leaves the
+    fixed-point range."""
+    peak = _peak(s) if peak is None else peak
     if peak >= HEIGHT_LIMIT:
         raise StateError(f"at step {s.step} a height reached {peak * INV_SCALE:.3g} h.u.: beyond the fixed-point "
                          f"range (|Z| < 2^38 = {MAX_ABS_HEIGHT:.3g} h.u.); the run is stopped (more material "

@@ -244,6 +244,7 @@ class BackendName(str, Enum):
     compiled = "compiled"
     reference = "reference"
     numpy = "numpy"
+    cuda = "cuda"
 
 
 class RunConfig(_Section):

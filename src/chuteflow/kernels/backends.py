@@ -20,8 +20,9 @@ signature above, one :func:`register_backend` call, and its name added to
 
 from __future__ import annotations
 
+import contextlib
 from dataclasses import dataclass
-from typing import Callable
+from typing import Callable, ContextManager
 
 from chuteflow.errors import ConfigError
 from chuteflow.kernels.params import StepParams
@@ -34,6 +35,13 @@ class Backend:
     ``advance`` has the signature of the module docstring; ``refuses(params)`` lists the
     readings (``"section.key = 'value'"``) it does not implement, ``all_readings`` says whether
     it implements every reading (tests draw the non-default readings only for those).
+
+    A backend whose state lives elsewhere (a GPU's memory) gives ``hold(state)``: a context
+    manager inside which ``advance`` and ``peak`` work on its own copy of the state, written
+    back into the State's arrays when it closes (``Model`` opens it around the steps of one
+    ``step`` call; the counters ``step``, ``inflow``, ``outflow`` are current after every
+    ``advance``); ``peak(state)`` is the largest |height|, ``unavailable()`` a one-line reason
+    why the backend cannot run on this machine (None when it can).
     """
 
     name: str
@@ -41,9 +49,16 @@ class Backend:
     doc: str
     refuses: Callable[[StepParams], list[str]] = lambda params: []
     all_readings: bool = True
+    hold: Callable[..., ContextManager] = lambda state: contextlib.nullcontext()
+    peak: Callable[..., int] = lambda state: max(abs(int(state.height.max())), abs(int(state.height.min())))
+    unavailable: Callable[[], str | None] = lambda: None
 
     def check(self, params: StepParams) -> None:
-        """Raise a one-line ConfigError naming the readings of ``params`` this backend lacks."""
+        """Raise a one-line ConfigError naming what this machine lacks for the backend, or the
+        readings of ``params`` it does not implement."""
+        reason = self.unavailable()
+        if reason:
+            raise ConfigError(reason)
         off = self.refuses(params)
         if off:
             raise ConfigError(f"run.backend = '{self.name}' implements the default readings only, "
@@ -135,3 +150,30 @@ register_backend(Backend("reference", _reference_advance,
 register_backend(Backend("numpy", _numpy_advance,
                          "whole-array NumPy (chuteflow.kernels.numpy_step), the benchmarks' yardstick: "
                          "default readings only", refuses=_numpy_refuses, all_readings=False))
+
+
+def _cuda():
+    """:mod:`chuteflow.kernels.cuda`, or a one-line ConfigError when numba-cuda is missing."""
+    try:  # NVIDIA's numba-cuda, not the deprecated numba.cuda still inside Numba
+        import numba_cuda  # noqa: F401
+    except ImportError:
+        raise ConfigError("run.backend = 'cuda' needs the numba-cuda package, which is not installed: "
+                          "pip install 'chuteflow[cuda]'") from None
+    from chuteflow.kernels import cuda
+
+    return cuda
+
+
+def _cuda_unavailable() -> str | None:
+    try:
+        return _cuda().unavailable()
+    except ConfigError as exc:
+        return str(exc)
+
+
+register_backend(Backend(
+    "cuda", lambda state, nsteps, params, **kw: _cuda().advance(state, nsteps, params, **kw),
+    "numba-cuda kernels (chuteflow.kernels.cuda): one GPU thread per cell, the state kept on the device; "
+    "rules.update = sequential runs on one GPU thread (slow)",
+    hold=lambda state: _cuda().hold(state), peak=lambda state: _cuda().peak(state),
+    unavailable=_cuda_unavailable))

@@ -51,13 +51,13 @@ from chuteflow.kernels.fixedpoint import INV_SCALE, SCALE
 from chuteflow.kernels.intrinsics import _ENTRY_OPTS, _OPTS, _atomic_add, _fetch_add, _load_acquire
 from chuteflow.kernels.params import (
     F_ALPHA, F_BETA, F_BODY, F_DELTA, F_KEEP, F_WALLF, I_BOTTOM, I_GENERIC, I_INFLOW_HELD, I_INFLOW_Q,
-    I_LEFT, I_MEMORY_RAW, I_NO_SLIP_RULE, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_SEQUENTIAL,
+    I_LEFT, I_NO_SLIP_RULE, I_RIGHT, I_ROUGH, I_ROUGH_RULE, I_ROUNDING, I_SEED, I_SEQUENTIAL,
     I_SOLID_NEIGHBOUR, I_STALL_RESET, I_TOP, NO_SLIP_ZERO, SOLID_SEEN_CONTINUE, SOLID_SEEN_OWN,
     check_kernel_arrays,
 )
 from chuteflow.kernels.physics import (
-    _EIGHT, _ONE, _U2, _cell, _friction, _hop, _inflow_ghost, _land, _map, _mix, _noise_signed, _step_key,
-    _transfer,
+    _EIGHT, _ONE, _U2, _cell, _friction, _held_column, _hop, _inlet_column, _land, _mix,
+    _noise_signed, _step_key, _transfer,
 )
 
 #: cells per strip of a row in the vector loops (a strip's buffers stay in L1)
@@ -504,10 +504,7 @@ def _hold_row(Z, B, solid, q):
     base); returns what that added (negative where it took material away)."""
     added = 0
     for i in range(Z.shape[1]):
-        if not solid[0, i]:
-            t = B[0, i] + q if q > 0 else B[0, i]
-            added += t - Z[0, i]
-            Z[0, i] = t
+        added += _held_column(Z, B, solid, i, q)
     return added
 
 
@@ -522,31 +519,11 @@ def _inlet(Z, B, solid, vin, fp, ip, qin, tin):
         return 0
     if ip[I_INFLOW_HELD] != 0:
         return _hold_row(Z, B, solid, ip[I_INFLOW_Q])
-    alpha, beta, keep, body = fp[F_ALPHA], fp[F_BETA], fp[F_KEEP], fp[F_BODY]
-    rounding = ip[I_ROUNDING]
     for i in range(nx):
-        qin[i] = 0
-        tin[i] = -1
-        if solid[0, i]:
-            vin[i] = 0.0
-            continue
-        d = _inflow_ghost(Z, B, i, ny, top, ip[I_INFLOW_Q]) - Z[0, i]
-        g = d * INV_SCALE if d > 0 else 0.0
-        w = g + body + keep * vin[i]
-        vin[i] = g + body if ip[I_MEMORY_RAW] != 0 else w
-        k = _hop(beta * w, rounding)
-        if k < 1:
-            continue
-        a = int(alpha * abs(w) * SCALE)
+        a, t = _inlet_column(Z, B, solid, vin, fp, ip, i)
         qin[i] = a
+        tin[i] = t
         total += a
-        # the ghost sits at row -1: a hop of k lands on row k - 1
-        t = _map(k - 1, ny, top, ip[I_BOTTOM])
-        if t < 0:
-            continue
-        while t > 0 and solid[t, i]:
-            t -= 1
-        tin[i] = t * nx + i
     return total
 
 

@@ -214,6 +214,46 @@ def _inflow_ghost(Z, B, i, ny, top, inflow_q):
 
 
 @njit(**_OPTS)
+def _inlet_column(Z, B, solid, vin, fp, ip, i):
+    """The inlet ghost cell above column ``i`` (an inflow top edge, ``inflow_rule = ghost``):
+    Eq. (4) on its slope toward row 0 (updates ``vin[i]``), the amount it emits and the flat
+    index where it lands: ``(amount, target)``, target -1 when it emits nothing (amount 0) or
+    its hop leaves through the outlet (the amount is then outflow)."""
+    ny, nx = Z.shape
+    if solid[0, i]:
+        vin[i] = 0.0
+        return 0, -1
+    top = ip[I_TOP]
+    d = _inflow_ghost(Z, B, i, ny, top, ip[I_INFLOW_Q]) - Z[0, i]
+    g = d * INV_SCALE if d > 0 else 0.0
+    w = g + fp[F_BODY] + fp[F_KEEP] * vin[i]
+    vin[i] = g + fp[F_BODY] if ip[I_MEMORY_RAW] != 0 else w
+    k = _hop(fp[F_BETA] * w, ip[I_ROUNDING])
+    if k < 1:
+        return 0, -1
+    a = int(fp[F_ALPHA] * abs(w) * SCALE)
+    # the ghost sits at row -1: a hop of k lands on row k - 1
+    t = _map(k - 1, ny, top, ip[I_BOTTOM])
+    if t < 0:
+        return a, -1
+    while t > 0 and solid[t, i]:
+        t -= 1
+    return a, t * nx + i
+
+
+@njit(**_OPTS)
+def _held_column(Z, B, solid, i, q):
+    """``boundary.inflow_rule = held`` for column ``i``: an open cell of row 0 set to ``B + q``
+    (not below the base); returns what that added (negative where it took material away)."""
+    if solid[0, i]:
+        return 0
+    t = B[0, i] + q if q > 0 else B[0, i]
+    added = t - Z[0, i]
+    Z[0, i] = t
+    return added
+
+
+@njit(**_OPTS)
 def _free_outlet_ghost(Z, B, solid, j, i, zc, cont):
     """The ghost below cell (j, i) of the last row at a free outflow: ``zc - drop`` with
     ``drop = max(s + |d_j - d_{j-1}|, 1 unit)``, ``s = B[j-1] - B[j]`` the base slope and ``d``
