@@ -61,6 +61,29 @@ def test_state_stays_on_the_device_for_a_whole_step_call(monkeypatch):
     assert m.state.height is height and m.state.equals(ref.state)
 
 
+@pytest.mark.parametrize("cooperative", [True, False])
+@pytest.mark.parametrize("edges", [
+    ["boundary.top=inflow_depth", "boundary.inflow_depth=3", "boundary.bottom=free_outflow"],
+    ["boundary.top=inflow_height", "boundary.inflow_height=4", "boundary.inflow_rule=held",
+     "boundary.bottom=outflow_gradient"],
+    ["boundary.top=periodic", "boundary.bottom=periodic", "rules.rough_bottom=true", "rules.stop_rule=total"],
+])
+def test_both_schedules_agree_with_compiled(monkeypatch, cooperative, edges):
+    """The one-launch schedule (every step of a call in one cooperative launch) and the one
+    launch per phase (where a device cannot launch cooperatively): state, counters and the
+    last step's diagnostics equal to the compiled backend's."""
+    from chuteflow.kernels import cuda as ck
+
+    monkeypatch.setattr(ck, "COOPERATIVE", cooperative)
+    cfg = load_config("chute", overrides=[*SMALL, "rules.update=synchronous", *edges])
+    got, ref = Model(cfg, backend="cuda"), Model(cfg, backend="compiled")
+    gd, rd = {}, {}
+    got.step(7, diagnostics=gd)
+    ref.step(7, diagnostics=rd)
+    assert got.state.equals(ref.state) and got.state.budget().error == 0
+    assert all(np.array_equal(gd[k], rd[k]) for k in ("moved", "hop_x", "hop_y"))
+
+
 @pytest.mark.parametrize("update", ["synchronous", "sequential"])
 def test_chuteflow_run_on_cuda_writes_what_compiled_writes(capsys, tmp_path, update):
     """``chuteflow run`` through the CUDA backend: every variable of the NetCDF file equal to the

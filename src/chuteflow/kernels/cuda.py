@@ -3,15 +3,20 @@
 The rules are not written here: every kernel calls the per-cell functions of
 :mod:`chuteflow.kernels.physics` (``_cell``, ``_land``, ``_inlet_column``, ``_held_column``),
 which numba-cuda compiles as device functions from the same Python source the CPU compiles.
-This module is only the GPU's schedule of them. One synchronous step is three launches:
+This module is only the GPU's schedule of them. One synchronous step has three phases:
 
-1. *inlet* (one thread per column, only for an inflow top edge): the ghost row emits from the
-   heights at the start of the step into the deposit array ``D``, or (``inflow_rule = held``)
-   resets row 0 before the cells read it;
-2. *cells* (one thread per cell): the full rule of the cell reads the heights ``Z`` of the start
-   of the step and the cell's own velocity memory; what it emits is taken off ``D[cell]`` and
-   added to ``D[landing cell]``, both with an integer atomic add;
-3. *apply* (one thread per cell): ``Z += D``, ``D = 0``.
+1. *inlet* (per column, only for an inflow top edge): the ghost row emits from the heights at
+   the start of the step into the deposit array ``D``, or (``inflow_rule = held``) resets row 0
+   before the cells read it;
+2. *cells* (per cell): the full rule of the cell reads the heights ``Z`` of the start of the
+   step and the cell's own velocity memory; what it emits is taken off ``D[cell]`` and added to
+   ``D[landing cell]``, both with an integer atomic add;
+3. *apply* (per cell): ``Z += D``, ``D = 0``.
+
+All the steps of one call run in one cooperative launch (:func:`_k_steps`: grid-stride loops,
+a grid-wide barrier between phases), so a small grid is not bound by one launch per phase from
+Python; where the device cannot launch cooperatively, each phase is its own launch
+(:data:`COOPERATIVE`, :func:`cooperative_blocks`). The two schedules give the same bits.
 
 Integer addition is associative, so the heights do not depend on the order in which threads
 add: the result is the CPU's bit for bit. Floating-point contraction (``a * b + c`` fused into
@@ -64,18 +69,13 @@ else:
         return a
 
 
-@cuda.jit
-def _k_inlet(Z, B, solid, vin, fp, ip, D, acc):
-    """One thread per column: the inlet ghost row (or the held row 0) of one step."""
-    i = cuda.grid(1)
-    Zn, Bn, Sn, Vn, Fn, In = _np(Z), _np(B), _np(solid), _np(vin), _np(fp), _np(ip)
-    nx = Zn.shape[1]
-    if i >= nx:
+@cuda.jit(device=True)
+def _inlet_at(i, Z, B, solid, vin, fp, ip, D, acc):
+    """Column ``i`` of the inlet ghost row (or of the held row 0) for one step."""
+    if ip[I_INFLOW_HELD] != 0:
+        cuda.atomic.add(acc, _ACC_INFLOW, _held_column(Z, B, solid, i, ip[I_INFLOW_Q]))
         return
-    if In[I_INFLOW_HELD] != 0:
-        cuda.atomic.add(acc, _ACC_INFLOW, _held_column(Zn, Bn, Sn, i, In[I_INFLOW_Q]))
-        return
-    a, t = _inlet_column(Zn, Bn, Sn, Vn, Fn, In, i)
+    a, t = _inlet_column(Z, B, solid, vin, fp, ip, i)
     if a != 0:
         cuda.atomic.add(acc, _ACC_INFLOW, a)
         if t >= 0:
@@ -84,40 +84,83 @@ def _k_inlet(Z, B, solid, vin, fp, ip, D, acc):
             cuda.atomic.add(acc, _ACC_OUT, a)
 
 
-@cuda.jit
-def _k_cells(Z, B, solid, vx, vy, step, fp, ip, D, acc, want, dq, dkx, dky):
-    """One thread per cell: the full rule (:func:`~chuteflow.kernels.physics._cell`), its
-    emission scattered into ``D`` with integer atomics."""
-    c = cuda.grid(1)
-    Zn, Bn, Sn, In = _np(Z), _np(B), _np(solid), _np(ip)
-    ny, nx = Zn.shape
-    if c >= ny * nx:
-        return
+@cuda.jit(device=True)
+def _cell_at(c, Z, B, solid, vx, vy, step, fp, ip, D, acc, last, dq, dkx, dky):
+    """Flat cell ``c``: the full rule (:func:`~chuteflow.kernels.physics._cell`), its emission
+    scattered into ``D`` with integer atomics."""
+    ny, nx = Z.shape
     j = c // nx
     i = c - j * nx
-    a, kx, ky = _cell(j, i, Zn, Bn, Sn, _np(vx), _np(vy), step, _np(fp), In)
-    if want:
+    a, kx, ky = _cell(j, i, Z, B, solid, vx, vy, step, fp, ip)
+    if last:
         dq[j, i] = a
         dkx[j, i] = kx
         dky[j, i] = ky
     if a > 0:
         cuda.atomic.add(D, c, -a)
-        t = _land(j, i, ky, kx, Sn, ny, nx, In[I_LEFT], In[I_RIGHT], In[I_TOP], In[I_BOTTOM], In, step)
+        t = _land(j, i, ky, kx, solid, ny, nx, ip[I_LEFT], ip[I_RIGHT], ip[I_TOP], ip[I_BOTTOM], ip, step)
         if t < 0:
             cuda.atomic.add(acc, _ACC_OUT, a)
         else:
             cuda.atomic.add(D, t, a)
 
 
+@cuda.jit(device=True)
+def _apply_at(c, Z, D):
+    """Flat cell ``c``: the step's deposits added to its height, its deposit cleared."""
+    j = c // Z.shape[1]
+    Z[j, c - j * Z.shape[1]] += D[c]
+    D[c] = 0
+
+
+@cuda.jit
+def _k_steps(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, D, acc, want, dq, dkx, dky, inlet):
+    """All ``nsteps`` synchronous steps in one cooperative launch: each thread walks the cells
+    (and columns) with the grid's stride, a grid-wide barrier between the phases. No launch
+    per step: small grids (the paper's) are otherwise bound by launch latency."""
+    grid = cuda.cg.this_grid()
+    Z, B, solid, vx, vy, vin, fp, ip = _np(Z), _np(B), _np(solid), _np(vx), _np(vy), _np(vin), _np(fp), _np(ip)
+    D, acc, dq, dkx, dky = _np(D), _np(acc), _np(dq), _np(dkx), _np(dky)
+    ny, nx = Z.shape
+    start, stride = cuda.grid(1), cuda.gridsize(1)
+    for s in range(nsteps):
+        step = step0 + s
+        last = want and s == nsteps - 1
+        if inlet:
+            for i in range(start, nx, stride):
+                _inlet_at(i, Z, B, solid, vin, fp, ip, D, acc)
+            grid.sync()  # a held row 0 is written before any cell reads it
+        for c in range(start, ny * nx, stride):
+            _cell_at(c, Z, B, solid, vx, vy, step, fp, ip, D, acc, last, dq, dkx, dky)
+        grid.sync()
+        for c in range(start, ny * nx, stride):
+            _apply_at(c, Z, D)
+        grid.sync()
+
+
+@cuda.jit
+def _k_inlet(Z, B, solid, vin, fp, ip, D, acc):
+    """The inlet phase of one step, one thread per column (the schedule without cooperative launch)."""
+    i = cuda.grid(1)
+    if i < Z.shape[1]:
+        _inlet_at(i, _np(Z), _np(B), _np(solid), _np(vin), _np(fp), _np(ip), _np(D), _np(acc))
+
+
+@cuda.jit
+def _k_cells(Z, B, solid, vx, vy, step, fp, ip, D, acc, want, dq, dkx, dky):
+    """The cell phase of one step, one thread per cell."""
+    c = cuda.grid(1)
+    if c < Z.shape[0] * Z.shape[1]:
+        _cell_at(c, _np(Z), _np(B), _np(solid), _np(vx), _np(vy), step, _np(fp), _np(ip), _np(D), _np(acc), want,
+                 _np(dq), _np(dkx), _np(dky))
+
+
 @cuda.jit
 def _k_apply(Z, D):
-    """One thread per cell: the step's deposits added to the heights, the deposit array cleared."""
+    """The apply phase of one step, one thread per cell."""
     c = cuda.grid(1)
-    ny, nx = Z.shape
-    if c < ny * nx:
-        j = c // nx
-        Z[j, c - j * nx] += D[c]
-        D[c] = 0
+    if c < Z.shape[0] * Z.shape[1]:
+        _apply_at(c, _np(Z), _np(D))
 
 
 @cuda.jit
@@ -177,6 +220,8 @@ _A1I, _A1F = _I64[::1], _F64[::1]
 #: the one signature each kernel is compiled for (a launch with other types is refused, so
 #: nothing is ever compiled outside :func:`_no_fma`)
 _SIGNATURES = {
+    "steps": (_k_steps, (_A2I, _A2I, _A2B, _A2F, _A2F, _A1F, _I64, _I64, _A1F, _A1I, _A1I, _A1I, _B1, _A2I, _A2I,
+                         _A2I, _B1)),
     "inlet": (_k_inlet, (_A2I, _A2I, _A2B, _A1F, _A1F, _A1I, _A1I, _A1I)),
     "cells": (_k_cells, (_A2I, _A2I, _A2B, _A2F, _A2F, _I64, _A1F, _A1I, _A1I, _A1I, _B1, _A2I, _A2I, _A2I)),
     "apply": (_k_apply, (_A2I, _A1I)),
@@ -191,12 +236,32 @@ def kernel(name: str):
     """The compiled kernel ``name`` of :data:`_SIGNATURES` (compiled on first use, without FMA)."""
     if name not in _ready:
         k, sig = _SIGNATURES[name]
+        compiled = None
         if not SIMULATOR:
             with _no_fma():
-                k.compile(sig)
+                compiled = k.compile(sig)
             k.disable_compile()
-        _ready[name] = k
-    return _ready[name]
+        _ready[name] = (k, compiled)
+    return _ready[name][0]
+
+
+def cooperative_blocks(n: int) -> int:
+    """Blocks of :data:`TPB` threads for the one-launch schedule over ``n`` cells: as many as
+    the cells need, at most as many as the device runs at once (a cooperative launch's limit);
+    0 when the device cannot launch it (the step then launches each phase)."""
+    if SIMULATOR:
+        return 1  # the simulator's grid barrier holds within one block only
+    kernel("steps")
+    try:
+        most = _ready["steps"][1].max_cooperative_grid_blocks(TPB)
+    except Exception:  # noqa: BLE001 - no cooperative launch on this device: the other schedule
+        return 0
+    return min(_blocks(n), most)
+
+
+#: whether the synchronous step runs as one cooperative launch per call (False: three launches
+#: per step); the results are the same bit for bit
+COOPERATIVE = True
 
 
 def ptx(name: str) -> str:
@@ -303,6 +368,11 @@ def advance(state, nsteps, params, *, run=None, diagnostics=None) -> None:
                                    dev.qin, dev.tin, want, dq, dkx, dky, dev.acc)
     else:
         inlet = ip[I_TOP] in (INFLOW_GRADIENT, INFLOW_DEPTH, INFLOW_HEIGHT)
+        blocks = cooperative_blocks(ny * nx) if COOPERATIVE else 0
+        if blocks > 0:
+            kernel("steps")[blocks, TPB](dev.Z, dev.B, dev.solid, dev.vx, dev.vy, dev.vin, step0, int(nsteps), dfp,
+                                         dip, dev.D, dev.acc, want, dq, dkx, dky, inlet)
+            return _finish(dev, state, nsteps, diagnostics, dq, dkx, dky)
         k_inlet, k_cells, k_apply = kernel("inlet"), kernel("cells"), kernel("apply")
         cells, cols = _blocks(ny * nx), _blocks(nx)
         for s in range(nsteps):
@@ -312,11 +382,16 @@ def advance(state, nsteps, params, *, run=None, diagnostics=None) -> None:
             k_cells[cells, TPB](dev.Z, dev.B, dev.solid, dev.vx, dev.vy, step0 + s, dfp, dip, dev.D, dev.acc, last,
                                 dq if last else dev.none, dkx if last else dev.none, dky if last else dev.none)
             k_apply[cells, TPB](dev.Z, dev.D)
+    _finish(dev, state, nsteps, diagnostics, dq, dkx, dky)
+
+
+def _finish(dev, state, nsteps, diagnostics, dq, dkx, dky) -> None:
+    """The counters of the call back into ``state`` (and the diagnostics when asked for)."""
     acc = dev.acc.copy_to_host()
     state.inflow += int(acc[_ACC_INFLOW])
     state.outflow += int(acc[_ACC_OUT])
     state.step += nsteps
-    if want:
+    if diagnostics is not None:
         diagnostics.update(moved=dq.copy_to_host(), hop_x=dkx.copy_to_host(), hop_y=dky.copy_to_host())
 
 
