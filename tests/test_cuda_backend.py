@@ -113,6 +113,20 @@ def test_reproduce_one_small_case_on_cuda_equals_compiled(capsys, tmp_path):
     assert got["cuda"] == got["compiled"] and got["cuda"]
 
 
+def test_sweep_points_run_on_cuda(capsys, tmp_path):
+    """``chuteflow sweep ... --set run.backend=cuda``: every measure of every point equal to the
+    compiled backend's sweep (all but the wall time of a point)."""
+    stores = {}
+    for backend in ("compiled", "cuda"):
+        stores[backend] = tmp_path / f"{backend}.zarr"
+        rc, _, err = _cli(capsys, "sweep", "chute", "--vary", "rules.delta=0,0.5", "--steps", "6", "--serial",
+                          "--out", stores[backend], *_sets(["grid.nx=8", "grid.ny=8", "rules.update=synchronous",
+                                                            f"run.backend={backend}"]))
+        assert rc == 0, err
+    with xr.open_zarr(stores["compiled"]) as a, xr.open_zarr(stores["cuda"]) as b:
+        xr.testing.assert_equal(a.drop_vars("elapsed"), b.drop_vars("elapsed"))
+
+
 def _run_in_subprocess(code: str, tmp_path, **env):
     return subprocess.run([sys.executable, "-c", code], cwd=tmp_path, capture_output=True, text=True, timeout=120,
                           env={**os.environ, **env})
