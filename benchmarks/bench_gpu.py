@@ -15,8 +15,9 @@ In one run, in this order:
 3. the device's memory bandwidth (a copy kernel, 16 B per element);
 4. cell-updates per second of the CUDA step at 1024^2, 2048^2, ... 16384^2 (the largest that
    fits) with viscosity and noise (bench_step.py's ``visc_noise``, ``rules.update =
-   synchronous``), the fraction of the roofline (rate x 57 B / bandwidth; bench_step.py's
-   count of state traffic per cell-update), and the ratio to the compiled CPU backend on all
+   synchronous``), in both schedules (all steps of a call in one cooperative launch, the
+   default; a launch per phase), the fraction of the roofline (rate x 57 B / bandwidth;
+   bench_step.py's count of state traffic per cell-update), and the ratio to the compiled CPU backend on all
    of this machine's cores at the same size (up to ``--cpu-max``);
 5. the paper's largest case (310x200, 17,300 steps, visc_noise) on the GPU and on the CPU;
 6. the full ``chuteflow reproduce`` with ``run.backend = cuda`` and ``compiled`` (their
@@ -130,8 +131,9 @@ def bandwidth(n: int, reps: int) -> float:
     return 16 * n / best_of(go, reps) / 1e9
 
 
-def time_cuda(cfg, steps: int, reps: int) -> float:
-    """Seconds of ``steps`` CUDA steps, the state held on the device (no transfers timed)."""
+def time_cuda(cfg, steps: int, reps: int, *, cooperative: bool = True) -> float:
+    """Seconds of ``steps`` CUDA steps, the state held on the device (no transfers timed);
+    ``cooperative``: every step in one launch (the default schedule), else a launch per phase."""
     from numba import cuda
 
     from chuteflow.kernels import cuda as ck
@@ -139,6 +141,7 @@ def time_cuda(cfg, steps: int, reps: int) -> float:
 
     m = Model(cfg, backend="cuda")
     s = m.state
+    ck.COOPERATIVE = cooperative
     with ck.hold(s):
         ck.advance(s, 2, m.params)  # compile, first touches
 
@@ -242,6 +245,7 @@ def main(argv=None) -> int:
         dt = time_cuda(cfg, steps, a.reps)
         row = {"size": f"{n}x{n}", "steps": steps, "gpu_rate": cells * steps / dt, "gpu_seconds": dt}
         row["roofline_fraction"] = row["gpu_rate"] * BYTES_PER_CELL / (bw * 1e9)
+        row["gpu_rate_per_phase_launch"] = cells * steps / time_cuda(cfg, steps, a.reps, cooperative=False)
         if n <= a.cpu_max:
             csteps = 2 if a.simulator else max(3, int(2e9 / cells))
             cdt = time_cpu(cfg, csteps, a.reps)
@@ -253,6 +257,7 @@ def main(argv=None) -> int:
     if not a.no_paper:
         cfg = visc_noise(200, ny=310)
         out["paper"] = {"size": "310x200", "steps": 17300, "gpu_seconds": time_cuda(cfg, 17300, 1),
+                        "gpu_seconds_per_phase_launch": time_cuda(cfg, 17300, 1, cooperative=False),
                         "cpu_seconds": time_cpu(cfg, 17300, 1)}
     if not a.no_reproduce:
         g, c = reproduce("cuda", a.reproduce_set), reproduce("compiled", a.reproduce_set)
@@ -273,11 +278,13 @@ def table(out: dict) -> str:
     lines = [f"Device: {out['info']['device']['name']}, {out['info']['date']}; copy bandwidth {bw:.1f} GB/s; "
              f"roofline = bandwidth / {out['bytes_per_cell_update']} B per cell-update = "
              f"{bw / out['bytes_per_cell_update']:.2f} G cell-updates/s", "",
-             "| grid | steps | GPU M cu/s | roofline | CPU M cu/s | GPU / CPU |", "|---|---|---|---|---|---|"]
+             "| grid | steps | GPU M cu/s | roofline | per-phase launches M cu/s | CPU M cu/s | GPU / CPU |",
+             "|---|---|---|---|---|---|---|"]
     for r in out["rows"]:
         cpu = f"{r['cpu_rate'] / 1e6:.1f}" if "cpu_rate" in r else ""
         ratio = f"{r['gpu_over_cpu']:.1f}" if "gpu_over_cpu" in r else ""
-        lines.append(f"| {r['size']} | {r['steps']} | {r['gpu_rate'] / 1e6:.1f} | {100 * r['roofline_fraction']:.0f}% | {cpu} | {ratio} |")
+        lines.append(f"| {r['size']} | {r['steps']} | {r['gpu_rate'] / 1e6:.1f} | {100 * r['roofline_fraction']:.0f}% | "
+                     f"{r['gpu_rate_per_phase_launch'] / 1e6:.1f} | {cpu} | {ratio} |")
     lines.append("")
     fma = out["fma"]
     if fma["checked"]:
@@ -291,8 +298,8 @@ def table(out: dict) -> str:
         lines.append(f"- target: >= 50% of the roofline at 8192^2 or larger: {100 * best:.0f}%, {verdict}")
     if out.get("paper"):
         p = out["paper"]
-        lines.append(f"- paper's largest case (310x200, 17,300 steps, visc_noise): GPU {p['gpu_seconds']:.2f} s, "
-                     f"CPU {p['cpu_seconds']:.2f} s")
+        lines.append(f"- paper's largest case (310x200, 17,300 steps, visc_noise): GPU {p['gpu_seconds']:.2f} s "
+                     f"({p['gpu_seconds_per_phase_launch']:.2f} s with a launch per phase), CPU {p['cpu_seconds']:.2f} s")
     if out.get("reproduce"):
         r = out["reproduce"]
         verdict = "met" if r["gpu_seconds"] < r["cpu_seconds"] else f"missed by {100 * (r['gpu_seconds'] / r['cpu_seconds'] - 1):.0f}%"
