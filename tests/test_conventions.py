@@ -50,7 +50,8 @@ def _distributions(modules: set[str]) -> set[str]:
 
 def test_runtime_dependencies_are_exactly_what_the_package_imports() -> None:
     extras = PYPROJECT["project"]["optional-dependencies"]
-    declared = {_req_name(r) for r in PYPROJECT["project"]["dependencies"] + extras["movie"] + extras["cluster"]}
+    declared = {_req_name(r) for r in PYPROJECT["project"]["dependencies"] + extras["movie"] + extras["cluster"]
+                + extras["cuda"]}
     imported = _distributions(_third_party_imports(ROOT / "src" / "chuteflow"))
     assert imported - declared == set(), f"imported by src/ but not declared: {sorted(imported - declared)}"
     unused = declared - imported - NOT_IMPORTED_ON_PURPOSE
