@@ -41,7 +41,8 @@ def _sets(overrides):
 
 def test_state_stays_on_the_device_for_a_whole_step_call(monkeypatch):
     """One upload and one download per ``Model.step``, however many chunks the range check cuts
-    it into; the State's arrays are written back in place and equal the compiled backend's."""
+    it into, into device memory allocated once per State; the State's arrays are written back in
+    place and equal the compiled backend's."""
     from chuteflow.kernels import cuda as ck
 
     made = []
@@ -59,6 +60,11 @@ def test_state_stays_on_the_device_for_a_whole_step_call(monkeypatch):
     ref.step(200)
     assert len(made) == 1
     assert m.state.height is height and m.state.equals(ref.state)
+    # an edit of the host state between two calls is uploaded; the device memory is reused
+    for model in (m, ref):
+        model.state.vx[2, 3] += 0.75
+        model.step(5)
+    assert len(made) == 1 and m.state.equals(ref.state)
 
 
 @pytest.mark.parametrize("cooperative", [True, False])

@@ -301,6 +301,13 @@ class _Device:
             self.diag = tuple(cuda.to_device(np.zeros(shape, dtype=np.int64)) for _ in range(3))
         return self.diag
 
+    def upload(self, state):
+        """The host arrays of ``state`` into this (same-shaped) device copy."""
+        s = state
+        for dev, host in ((self.Z, s.height), (self.B, s.base), (self.solid, s.solid), (self.vx, s.vx),
+                          (self.vy, s.vy), (self.vin, s.inflow_memory)):
+            dev.copy_to_device(host)
+
     def download(self, state):
         self.Z.copy_to_host(state.height)
         self.vx.copy_to_host(state.vx)
@@ -308,30 +315,40 @@ class _Device:
         self.vin.copy_to_host(state.inflow_memory)
 
 
-#: the States now held on the device (by id; the weak reference drops a collected one)
-_held: dict[int, tuple[weakref.ref, _Device]] = {}
+#: the device copy of each live State (by id; dropped, and its device memory freed, when the
+#: State is collected), reused by the next :func:`hold` of the same State: no allocation per call
+_devices: dict[int, tuple[weakref.ref, _Device]] = {}
+#: the ids of the States held now
+_held: set[int] = set()
 
 
 def _device_of(state):
-    entry = _held.get(id(state))
-    if entry is not None and entry[0]() is state:
-        return entry[1]
-    return None
+    """The device copy of ``state`` while it is held, else None."""
+    if id(state) not in _held:
+        return None
+    return _devices[id(state)][1]
 
 
 @contextlib.contextmanager
 def hold(state):
     """Keep ``state`` on the device while open: :func:`advance` and :func:`peak` then work on
     the device copy; the arrays come back to ``state`` (in place) when it closes."""
-    if _device_of(state) is not None:  # nested: the outer one owns it
+    key = id(state)
+    if key in _held:  # nested: the outer one owns it
         yield
         return
-    dev = _Device(state)
-    _held[id(state)] = (weakref.ref(state), dev)
+    entry = _devices.get(key)
+    if entry is not None and entry[0]() is state and entry[1].Z.shape == state.height.shape:
+        dev = entry[1]
+        dev.upload(state)
+    else:
+        dev = _Device(state)
+        _devices[key] = (weakref.ref(state, lambda _, k=key: _devices.pop(k, None)), dev)
+    _held.add(key)
     try:
         yield
     finally:
-        del _held[id(state)]
+        _held.discard(key)
         dev.download(state)
 
 
