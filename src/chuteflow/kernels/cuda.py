@@ -38,7 +38,6 @@ from __future__ import annotations
 
 import contextlib
 import functools
-import inspect
 import weakref
 
 import numpy as np
@@ -186,19 +185,13 @@ def _k_peak(Z, acc):
     cuda.atomic.max(acc, _ACC_PEAK, m)
 
 
-def _compile_options() -> dict:
-    """``fma=False`` where numba-cuda's ``cuda.jit`` takes it (a pending upstream option)."""
-    from numba.cuda import dispatcher
-
-    return {"fma": False} if "fma" in inspect.signature(dispatcher._Kernel.__init__).parameters else {}
-
-
 @contextlib.contextmanager
 def _no_fma():
     """While open, NVVM compiles with ``-fma=0``: no multiply-add contraction, so each product
     and sum is rounded on its own, as on the CPU. numba-cuda 0.30 has no option for it (its
-    ``cuda.jit`` hard-codes the NVVM options), so the module function that hands the options
-    to NVVM is wrapped for the duration of our compiles only."""
+    ``cuda.jit`` hard-codes the NVVM options; an upstream pull request adds ``fma=False``), so
+    the module function that hands the options to NVVM is wrapped for the duration of our
+    compiles only."""
     from numba.cuda.cudadrv import nvvm
 
     orig = nvvm.compile_ir
