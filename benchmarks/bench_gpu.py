@@ -56,6 +56,8 @@ def parse_args(argv=None):
     ap.add_argument("--no-reproduce", action="store_true", help="skip the full reproduction")
     ap.add_argument("--reproduce-set", action="append", default=[], metavar="KEY=VALUE",
                     help="an override for both reproductions (repeatable), e.g. rules.update=synchronous")
+    ap.add_argument("--reproduce-timeout", type=float, default=7200,
+                    help="stop each full reproduction after this many seconds (default 7200)")
     ap.add_argument("--json", type=Path, default=Path("bench-gpu.json"),
                     help="where to write the results (default: ./bench-gpu.json, never a tracked file)")
     ap.add_argument("--overwrite", action="store_true", help="replace an existing --json file")
@@ -183,18 +185,26 @@ def fits(n: int, free: int | None) -> bool:
     return free is None or 2 * 41 * n * n < free
 
 
-def reproduce(backend: str, extra: list[str]) -> dict:
+def reproduce(backend: str, extra: list[str], timeout: float) -> dict:
+    """``chuteflow reproduce`` (all figures) on ``backend``, timed; stopped after ``timeout`` s
+    (``rules.update = sequential`` runs on one GPU thread and can take hours there)."""
     out = Path(tempfile.mkdtemp(prefix=f"bench-gpu-{backend}-"))
     cmd = [sys.executable, "-m", "chuteflow", "reproduce", "--out", str(out / "report"), "--set", f"run.backend={backend}"]
     for e in extra:
         cmd += ["--set", e]
     t = time.perf_counter()
-    r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, env=dict(os.environ, NUMBA_ENABLE_CUDASIM="0"))
+    try:
+        r = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=timeout,
+                           env=dict(os.environ, NUMBA_ENABLE_CUDASIM="0"))
+        rc = r.returncode
+    except subprocess.TimeoutExpired:
+        rc = None
     dt = time.perf_counter() - t
     res = out / "report" / "results.json"
-    print(f"# full reproduction, run.backend = {backend}: {dt:.0f} s (exit {r.returncode})")
-    return {"seconds": dt, "returncode": r.returncode, "results": json.loads(res.read_text()) if res.exists() else None,
-            "command": " ".join(cmd)}
+    print(f"# full reproduction, run.backend = {backend}: {dt:.0f} s "
+          f"({'exit ' + str(rc) if rc is not None else f'stopped after {timeout:.0f} s'})")
+    return {"seconds": dt, "returncode": rc, "timed_out": rc is None,
+            "results": json.loads(res.read_text()) if rc == 0 and res.exists() else None, "command": " ".join(cmd)}
 
 
 def main(argv=None) -> int:
@@ -260,8 +270,15 @@ def main(argv=None) -> int:
                         "gpu_seconds_per_phase_launch": time_cuda(cfg, 17300, 1, cooperative=False),
                         "cpu_seconds": time_cpu(cfg, 17300, 1)}
     if not a.no_reproduce:
-        g, c = reproduce("cuda", a.reproduce_set), reproduce("compiled", a.reproduce_set)
+        from chuteflow.config import load_config
+
+        update = load_config(None, overrides=a.reproduce_set).rules.update.value
+        print(f"# full reproduction with rules.update = {update}"
+              + (" (one GPU thread per run: slow on the GPU)" if update == "sequential" else ""))
+        g = reproduce("cuda", a.reproduce_set, a.reproduce_timeout)
+        c = reproduce("compiled", a.reproduce_set, a.reproduce_timeout)
         out["reproduce"] = {"gpu_seconds": g["seconds"], "cpu_seconds": c["seconds"], "overrides": a.reproduce_set,
+                            "rules_update": update, "gpu_timed_out": g["timed_out"], "cpu_timed_out": c["timed_out"],
                             "results_equal": g["results"] is not None and g["results"] == c["results"],
                             "returncodes": [g["returncode"], c["returncode"]]}
     print(table(out))
@@ -303,8 +320,9 @@ def table(out: dict) -> str:
     if out.get("reproduce"):
         r = out["reproduce"]
         verdict = "met" if r["gpu_seconds"] < r["cpu_seconds"] else f"missed by {100 * (r['gpu_seconds'] / r['cpu_seconds'] - 1):.0f}%"
-        lines.append(f"- full reproduction: GPU {r['gpu_seconds']:.0f} s, CPU {r['cpu_seconds']:.0f} s "
-                     f"(target: GPU faster: {verdict}); results.json equal: {r['results_equal']}")
+        stopped = " (stopped: over --reproduce-timeout)" if r["gpu_timed_out"] else ""
+        lines.append(f"- full reproduction, rules.update = {r['rules_update']}: GPU {r['gpu_seconds']:.0f} s{stopped}, "
+                     f"CPU {r['cpu_seconds']:.0f} s (target: GPU faster: {verdict}); results.json equal: {r['results_equal']}")
     return "\n".join(lines)
 
 
