@@ -215,7 +215,7 @@ class Model:
         # the fixed-point range (|Z| < HEIGHT_LIMIT) to the int64 limit (2 * HEIGHT_LIMIT)
         # before the check that follows it.
         left, chunk = n, min(n, _FIRST_CHUNK)
-        peak = _peak(s)
+        peak = self.backend.peak(s)
         with self.backend.hold(s):  # a GPU backend keeps the state on the device meanwhile
             while left > 0:
                 c = min(chunk, left)
@@ -239,14 +239,8 @@ HEIGHT_LIMIT = 2**62
 _FIRST_CHUNK = 64
 
 
-def _peak(s: State) -> int:
-    return max(abs(int(s.height.max())), abs(int(s.height.min())))
-
-
-def _check_range(s: State, peak: int | None = None) -> int:
-    """The largest |height| (units; ``peak`` if given); a clean error once it leaves the
-    fixed-point range."""
-    peak = _peak(s) if peak is None else peak
+def _check_range(s: State, peak: int) -> int:
+    """``peak``, the largest |height| (units); a clean error once it leaves the fixed-point range."""
     if peak >= HEIGHT_LIMIT:
         raise StateError(f"at step {s.step} a height reached {peak * INV_SCALE:.3g} h.u.: beyond the fixed-point "
                          f"range (|Z| < 2^38 = {MAX_ABS_HEIGHT:.3g} h.u.); the run is stopped (more material "
