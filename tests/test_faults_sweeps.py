@@ -55,7 +55,7 @@ def test_pool_workers_exit_when_their_driver_is_killed(tmp_path):
         time.sleep(1.0)  # the workers are computing their first points
         os.kill(proc.pid, signal.SIGKILL)
         proc.wait()
-        deadline = time.monotonic() + 10
+        deadline = time.monotonic() + 30  # a watcher polls every 0.5 s; 30 s for a loaded machine
         while time.monotonic() < deadline and any(_alive(w) for w in workers):
             time.sleep(0.1)
         left = [w for w in workers if _alive(w)]

@@ -7,7 +7,7 @@ cross-stream), keyword-only options, and returns a float or a small frozen datac
 
 from .bumps import BumpVelocity, bump_velocity, spacetime_diagram
 from .chevrons import Chevron, ChevronTrack, chevron_near_wall, chevron_track
-from .dataset import ANALYSES, analyze_dataset
+from .run_analysis import ANALYSES, analyze_dataset
 from .lattice import Lattice, lattice_vectors, power_spectrum_2d
 from .roughness import GrowthFit, detrend, roughness, roughness_growth, roughness_series
 from .shocks import (CentrelineProfile, ShockMeasurement, centreline_profile, flow_regime,

@@ -98,7 +98,7 @@ def sweep_plot(
     """
     from chuteflow.config.loading import parse_value
     from chuteflow.sweeps import is_sweep_store
-    from chuteflow.sweeps.plot import plot_sweep
+    from chuteflow.sweeps.diagram import plot_sweep
 
     if not is_sweep_store(store):
         raise ChuteflowError(f"'{store}' is not a sweep store (written by 'chuteflow sweep')")

@@ -51,8 +51,8 @@ from chuteflow.sweeps.store import is_sweep_store, open_sweep, sweep_info
 
 
 def plot_sweep(*args, **kwargs):
-    """Draw a sweep store as a regime diagram (see :func:`chuteflow.sweeps.plot.plot_sweep`)."""
-    from chuteflow.sweeps.plot import plot_sweep as _plot
+    """Draw a sweep store as a regime diagram (see :func:`chuteflow.sweeps.diagram.plot_sweep`)."""
+    from chuteflow.sweeps.diagram import plot_sweep as _plot
 
     return _plot(*args, **kwargs)
 
