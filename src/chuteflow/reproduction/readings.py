@@ -479,10 +479,13 @@ def best_pictures(result: dict, out: Path, *, fast: bool) -> dict:
     if "4" in figs:
         best = _best(result["rows"], "4")
         fig, axs = plt.subplots(1, 2, figsize=(10.4, 4.6))
-        for ax, name in zip(axs, ("fig4", "fig4_pyramid")):
-            m, cls = _fig4_run(name, 1.09, fast=fast, overrides=_overrides(best["reading"]))
+        runs = [(name, *_fig4_run(name, 1.09, fast=fast, overrides=_overrides(best["reading"])))
+                for name in ("fig4", "fig4_pyramid")]
+        # one colour scale up to the deepest open cell of both runs: the deposit does not saturate
+        top = max(float(m.state.depth()[~m.state.solid].max()) for _, m, _ in runs)
+        for ax, (name, m, cls) in zip(axs, runs):
             h0 = _h0(m.config)
-            depth_map(ax, m.state.depth(), solid=m.state.solid, vmin=0, vmax=3 * h0, contours=[1.05 * h0, 2 * h0],
+            depth_map(ax, m.state.depth(), solid=m.state.solid, vmin=0, vmax=top, contours=[1.05 * h0, 2 * h0],
                       title=f"{name}, phi 1.09: {cls['regime']} (standoff {cls['standoff']:.0f})\n"
                             f"{_label(best['reading'])}\ndepth, contours 1.05 and 2 x inlet depth")
             ax.title.set_fontsize(8)
