@@ -396,3 +396,28 @@ def test_regime_diagrams(tmp_path):
     assert isinstance(plot_sweep(two, measure="wavelength", sel={"rules.delta": 0.1}), Figure)
     with pytest.raises(ChuteflowError, match="not a measure"):
         plot_sweep(two, measure="status")
+
+
+def test_stalled_is_judged_over_a_window_not_one_step():
+    # a flow whose last step moved nothing (a thin wave between hops) is not stalled while the
+    # depth still changes over the window; it is once nothing changed over the window
+    from chuteflow.sweeps.measures import STALL_WINDOW, PointRun, Snapshot, get_measure
+
+    cfg = load_config("periodic", overrides={"grid.nx": 6, "grid.ny": 6, "run.steps": 200})
+    m = Model(cfg)
+    still = {"moved": np.zeros((6, 6), dtype=np.int64)}
+    d0 = m.state.depth()
+    d1 = d0.copy()
+    d1[2, 3] += 0.5
+    measure = get_measure("stalled")
+    assert measure.record.span(200) == STALL_WINDOW
+    for end, want in ((d1, False), (d0.copy(), True)):
+        snaps = {100: Snapshot(100, 0, 0, 0, d0), 200: Snapshot(200, 0, 0, 0, end)}
+        run = PointRun(m, cfg, still, snaps)
+        run.record = measure.record
+        assert measure.func(run) is want
+    # and the counters: material that left over the window is flow too
+    snaps = {100: Snapshot(100, 0, 0, 0, d0), 200: Snapshot(200, 0, 5, 0, d0.copy())}
+    run = PointRun(m, cfg, still, snaps)
+    run.record = measure.record
+    assert measure.func(run) is False

@@ -12,7 +12,7 @@ from .lattice import Lattice, lattice_vectors, power_spectrum_2d
 from .roughness import GrowthFit, detrend, roughness, roughness_growth, roughness_series
 from .shocks import (CentrelineProfile, ShockMeasurement, centreline_profile, flow_regime,
                      incoming_flux, shock_of_run, shock_position, standoff)
-from .slopes import SlopeHistogram, cell_slopes, slope_cutoff, slope_histogram
+from .slopes import SlopeHistogram, cell_slopes, low_slopes, slope_cutoff, slope_histogram
 from .stripes import (CrestsTroughs, StripeMeasurement, StripeSpectrum, crests_and_troughs,
                       measure_stripes, streamwise_mean_profile, stripe_amplitude,
                       stripe_spectrum, stripe_wavelength)
@@ -23,7 +23,7 @@ __all__ = [
     "ExtremaVelocities", "GrowthFit", "Lattice", "ShockMeasurement", "SlopeHistogram",
     "StripeMeasurement", "StripeSpectrum", "VelocityProfiles", "analyze_dataset", "bump_velocity",
     "cell_slopes", "centreline_profile", "chevron_near_wall", "chevron_track",
-    "crests_and_troughs", "detrend", "flow_regime", "incoming_flux", "lattice_vectors", "measure_stripes",
+    "crests_and_troughs", "detrend", "flow_regime", "incoming_flux", "lattice_vectors", "low_slopes", "measure_stripes",
     "power_spectrum_2d", "roughness", "roughness_growth", "roughness_series", "shock_of_run", "shock_position",
     "slope_cutoff", "slope_histogram", "spacetime_diagram", "standoff", "streamwise_mean_profile",
     "stripe_amplitude", "stripe_spectrum", "stripe_wavelength", "velocity_at_extrema",

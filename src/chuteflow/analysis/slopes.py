@@ -8,7 +8,7 @@ import numpy as np
 
 from ._common import Result, as_field, as_mask
 
-__all__ = ["SlopeHistogram", "cell_slopes", "slope_histogram", "slope_cutoff"]
+__all__ = ["SlopeHistogram", "cell_slopes", "low_slopes", "slope_histogram", "slope_cutoff"]
 
 
 def _drops(z: np.ndarray, solid: np.ndarray, axis: int, periodic: bool) -> np.ndarray:
@@ -127,3 +127,18 @@ def slope_histogram(height, *, periodic=(True, True), bins=50, range=None, solid
 def slope_cutoff(height, *, periodic=(True, True), solid=None, quantile=0.995) -> float:
     """The robust maximum slope ``Q_quantile(|s_X| + |s_Y|)`` over fluid cells (a float)."""
     return slope_histogram(height, periodic=periodic, solid=solid, quantile=quantile).cutoff
+
+
+def low_slopes(height, *, beta, periodic=(True, True), solid=None) -> tuple[float, float]:
+    """Where the flat cells of a relaxed surface are (Fig. 2's third claim).
+
+    Returns ``(fraction, at_extremes)``: the fraction of cells whose steepest axis slope
+    ``max(s_X, s_Y)`` is below ``0.5/beta``, and the fraction of those whose height lies in the
+    top or bottom quartile of the surface (near peaks and in valleys).
+    """
+    z = np.asarray(height, dtype=np.float64)
+    sy, sx, _ = cell_slopes(z, periodic=periodic, solid=solid)
+    low = np.maximum(sy, sx) < 0.5 / beta
+    lo_q, hi_q = np.quantile(z, [0.25, 0.75])
+    extreme = (z <= lo_q) | (z >= hi_q)
+    return float(low.mean()), float(extreme[low].mean()) if low.any() else 0.0

@@ -43,7 +43,7 @@ def _f(x, nd=4):
 
 @register_case("2", "Relaxation to the angle of repose: the slope histogram is cut off at 1/beta")
 def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
-    from chuteflow.analysis.slopes import cell_slopes, slope_histogram as slopes
+    from chuteflow.analysis.slopes import cell_slopes, low_slopes, slope_histogram as slopes
 
     t0 = time.perf_counter()
     steps = 600 if fast else 3000
@@ -69,11 +69,7 @@ def run_fig2(out_dir: Path, *, fast: bool = False, overrides=()) -> CaseResult:
     before, after = (slopes(z, periodic=periodic, solid=m.state.solid, quantile=q) for z in (z0, z1))
     cut_comp0, cut_comp, cut_total = before.axis_cutoff, after.axis_cutoff, after.cutoff
     # cells flatter than half the critical slope: are they at peaks and in valleys?
-    low = comp1 < 0.5 * crit
-    lo_q, hi_q = np.quantile(z1, [0.25, 0.75])
-    extreme = (z1 <= lo_q) | (z1 >= hi_q)
-    frac_low = float(low.mean())
-    frac_low_extreme = float(extreme[low].mean()) if low.any() else 0.0
+    frac_low, frac_low_extreme = low_slopes(z1, beta=beta, periodic=periodic, solid=m.state.solid)
 
     claims = [
         Claim("2", "the slope histogram is cut off at a critical slope 1/beta (steepest axis slope, Eq. 3)",

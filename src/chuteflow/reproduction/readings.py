@@ -155,19 +155,15 @@ def _fig4_jump3(run) -> float:
 
 
 def _fig2_cutoffs(run) -> dict:
-    from chuteflow.analysis.slopes import cell_slopes
+    # the Fig. 2 case's measures (analysis.slope_histogram, analysis.low_slopes)
+    from chuteflow.analysis.slopes import low_slopes, slope_histogram
 
     cfg = run.config
     periodic = (cfg.boundary.top.value == "periodic", cfg.boundary.left.value == "periodic")
-    sy, sx, total = cell_slopes(run.surface, periodic=periodic, solid=run.solid)
-    comp = np.maximum(sy, sx)
-    z = run.surface
-    crit = 1.0 / cfg.rules.beta
-    low = comp < 0.5 * crit
-    lo_q, hi_q = np.quantile(z, [0.25, 0.75])
-    extreme = (z <= lo_q) | (z >= hi_q)
-    return {"axis": float(np.quantile(comp, 0.995)) / crit, "total": float(np.quantile(total, 0.995)) / crit,
-            "low": float(low.mean()), "low_extreme": float(extreme[low].mean()) if low.any() else 0.0}
+    h = slope_histogram(run.surface, periodic=periodic, solid=run.solid, quantile=0.995)
+    low, low_extreme = low_slopes(run.surface, beta=cfg.rules.beta, periodic=periodic, solid=run.solid)
+    return {"axis": h.axis_cutoff * cfg.rules.beta, "total": h.cutoff * cfg.rules.beta, "low": low,
+            "low_extreme": low_extreme}
 
 
 def _fig2_axis(run) -> float:

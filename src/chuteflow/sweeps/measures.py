@@ -391,13 +391,29 @@ def moved(run: PointRun) -> float:
     return _fluid_mean(np.asarray(run.diagnostics["moved"], dtype=np.float64) * INV_SCALE, run.solid)
 
 
-@register_measure("stalled", kind="bool")
+#: the window over which ``stalled`` judges: a flow of thin travelling waves can move nothing
+#: in one step and still flow (the failure of a one-step judgement, issue 11's Fig. 4 classifier)
+STALL_WINDOW = 100
+
+
+@register_measure("stalled", kind="bool", record=Record(last=STALL_WINDOW, every=None))
 def stalled(run: PointRun, threshold: float = 0.0) -> bool:
-    """whether the flow stalled: no material moved in the last step, or mean_speed <= threshold"""
+    """whether the flow stalled: nothing changed over the last 100 steps (record ``last``: no
+    material moved in the last step, the depth and the inflow and outflow counters the same at
+    both ends of the window), or the last step's mean_speed <= threshold (> 0)
+
+    Judged over the window of the calling measure's record (``surface_regime`` uses its own).
+    """
     d = run.diagnostics
-    if "moved" not in d or not np.any(d["moved"]):
-        return True
-    return _mean_speed(run) <= float(threshold)
+    if "moved" in d and np.any(d["moved"]):
+        return threshold > 0 and _mean_speed(run) <= float(threshold)
+    record = run.record if run.record is not None else Record(last=STALL_WINDOW, every=None)
+    a, b = run.counters(record)
+    if (a.inflow, a.outflow) != (b.inflow, b.outflow):
+        return False
+    if a.depth is not None and b.depth is not None and not np.array_equal(a.depth, b.depth):
+        return False
+    return True
 
 
 @register_measure("mean_depth", kind="float", units="h.u.")
@@ -427,8 +443,9 @@ def _plane_rms(z: np.ndarray, solid: np.ndarray) -> float:
 
 
 @register_measure("roughness", kind="float", units="h.u.")
-def roughness(run: PointRun, field: str = "surface") -> float:
-    """RMS of the surface (or depth: field=depth) about its least-squares plane, open cells"""
+def roughness(run: PointRun, field: str = "depth") -> float:
+    """RMS of the depth (or the surface: field=surface) about its least-squares plane, open
+    cells: the field ``analyze`` and the Fig. 3 case measure"""
     z = run.surface if field == "surface" else run.depth
     return _plane_rms(z, run.solid)
 
