@@ -40,6 +40,9 @@ import tempfile
 import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from table import best_of  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent.parent
 
 
@@ -70,15 +73,6 @@ def parse_args(argv=None):
     if any(n < 4 for n in a.sizes):
         ap.error("--sizes: every side must be at least 4")
     return a
-
-
-def best_of(fn, reps: int) -> float:
-    best = float("inf")
-    for _ in range(reps):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 def device_info(cuda) -> dict:

@@ -36,7 +36,7 @@ from chuteflow.kernels.reference import reference_step
 from chuteflow.model import Model
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from table import shortfall  # noqa: E402
+from table import best_of, shortfall  # noqa: E402
 
 # state traffic of one cell-update, as stored: height read + written (16), base read (8),
 # solid read (1), velocity memory vx, vy read + written (32). Row buffers stay in cache.
@@ -62,15 +62,6 @@ def config(n: int, rules: str, ny: int | None = None, extra: tuple[str, ...] = (
     if rules == "obstacles":
         ov += [f"obstacle.length={max(4, (ny or n) // 4)}", f"obstacle.width={max(4, n // 5)}"]
     return load_config(None, overrides=ov)
-
-
-def best_of(fn, reps: int) -> float:
-    best = float("inf")
-    for _ in range(reps):
-        t = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t)
-    return best
 
 
 # ---------------------------------------------------------------- memory bandwidth (STREAM-like)

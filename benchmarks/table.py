@@ -1,4 +1,5 @@
-"""Print the JSON written by ``bench_step.py`` as the Markdown table of ``docs/performance.md``.
+"""Print the JSON written by ``bench_step.py`` as the Markdown table of ``docs/performance.md``;
+and the small helpers the benchmark scripts share (:func:`shortfall`, :func:`best_of`).
 
     python benchmarks/table.py [benchmarks/results.json]
 """
@@ -7,6 +8,7 @@ from __future__ import annotations
 
 import json
 import sys
+import time
 from pathlib import Path
 
 
@@ -14,6 +16,17 @@ def shortfall(value: float, goal: float) -> str:
     """How far ``value`` falls short of ``goal``, as a percentage (one decimal under 1%)."""
     miss = 1 - value / goal
     return f"{miss:.1%}" if miss < 0.01 else f"{miss:.0%}"
+
+
+def best_of(fn, reps: int) -> float:
+    """The shortest of ``reps`` wall-clock timings of ``fn()``, in seconds: on a shared machine
+    the best repetition is the one least disturbed by other work."""
+    best = float("inf")
+    for _ in range(reps):
+        t = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t)
+    return best
 
 
 def main(argv=None) -> int:
