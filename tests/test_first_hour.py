@@ -70,6 +70,26 @@ def test_kernel_first_call_is_announced_with_its_duration(capsys):
     assert "kernel run_serial compiled in 12.3 s" in capsys.readouterr().err
 
 
+def test_every_update_order_goes_through_the_announced_first_call(monkeypatch):
+    # the default sequential update's first use compiles its own entry: it must be announced
+    # like the synchronous ones (a fresh clone's main job said nothing while it compiled)
+    from chuteflow.config import load_config
+    from chuteflow.kernels import compiled
+    from chuteflow.model import Model
+
+    seen = []
+    real = compiled._first_call
+
+    def spy(entry, *args):
+        seen.append(entry.__name__)
+        return real(entry, *args)
+
+    monkeypatch.setattr(compiled, "_first_call", spy)
+    for update in ("sequential", "synchronous"):
+        Model(load_config(None, overrides=["grid.nx=8", "grid.ny=8", f"rules.update={update}"])).step(1)
+    assert "_run_sequential" in seen and "_run_serial" in seen
+
+
 def test_progress_nests_and_is_silent_when_disabled(capsys):
     from chuteflow.progress import Progress, set_enabled
 

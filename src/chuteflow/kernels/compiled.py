@@ -895,8 +895,9 @@ def _advance_sequential(Z, B, solid, vx, vy, vin, step0, nsteps, fp, ip, diag):
     dq = np.zeros(shape, dtype=np.int64)
     dkx = np.zeros(shape, dtype=np.int32)
     dky = np.zeros(shape, dtype=np.int32)
-    inflow, out = _run_sequential(Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip,
-                                  np.zeros(nx, dtype=np.int64), np.full(nx, -1, dtype=np.int64), want, dq, dkx, dky)
+    # announced like the synchronous entries: the default update's first use compiles it
+    inflow, out = _first_call(_run_sequential, Z, B, solid, vx, vy, vin, int(step0), int(nsteps), fp, ip,
+                              np.zeros(nx, dtype=np.int64), np.full(nx, -1, dtype=np.int64), want, dq, dkx, dky)
     last_layout.update(bands=1, window=0, workers=1, held_bytes=2 * nx * 8, spilled=0)
     if want:
         diag["moved"] = dq
