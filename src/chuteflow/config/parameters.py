@@ -179,7 +179,7 @@ class RunConfig(_Section):
     velocity: bool = _p(False, "also write the velocity memory (vx, vy) with each snapshot", "")
     flux: bool = _p(False, "also write the mass flux of the last step (flux_x, flux_y) with each snapshot", "")
     checkpoint_every: int = _p(0, "write a checkpoint every this many steps (0: none)", "steps", ge=0, le=10**9)
-    threads: int = _p(0, "compute threads (0: all available); results do not depend on it", "", ge=0, le=1024)
+    threads: int = _p(0, "compute threads (0: all available; the default sequential update runs on one and refuses more, the synchronous one on any number); results do not depend on it", "", ge=0, le=1024)
     backend: BackendName = _p(BackendName.compiled, "implementation of the step: 'compiled' (Numba, threaded), 'reference' (plain-Python oracle, slow) or 'numpy' (whole-array NumPy, default readings only) or 'cuda' (NVIDIA GPU, numba-cuda: pip install 'chuteflow[cuda]'); results are bit-identical", "")
 
     @model_validator(mode="after")
